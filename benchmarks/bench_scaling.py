@@ -29,12 +29,16 @@ Parts (``--parts``, all by default):
              ``resource.getrusage(RUSAGE_SELF).ru_maxrss`` at three points, resetting the peak in
              between (Linux: ``echo 5 > /proc/self/clear_refs`` sets the high-water mark back to the
              current RSS): ``rss_setup`` (imports + scene set-up), ``rss_compile`` (ahead-of-time
-             compile), ``rss_exec`` (every call of the compiled function, the first included);
-             ``peak_rss`` = the largest of the three (the whole process); ``exec_growth`` = ``rss_exec``
-             minus the resident size right after compiling. RSS cannot see memory the allocator kept
+             compile), ``rss_first`` (the first call, which also loads the executable's code lazily:
+             ``first_call_growth``), ``rss_exec`` (the timed calls after it); ``peak_rss`` = the largest
+             (the whole process); ``exec_growth`` = ``rss_exec`` minus the resident size before the
+             timed calls, the memory a warm call needs beyond what is already resident. RSS cannot see memory the allocator kept
              from the compile and reuses, so the compiled program's own need is reported beside it:
              ``xla_temp_MiB`` = XLA's ``memory_analysis().temp_size_in_bytes`` (the scratch buffers of
-             the whole run, e.g. the stored residuals of reverse mode). Compile time here is the
+             the whole run, e.g. the stored residuals of reverse mode). The phase peaks read ``VmHWM`` from
+             ``/proc/self/status`` (what ``ru_maxrss`` reports for the address space, but resettable: the
+             kernel folds an exiting thread's peak into ``ru_maxrss`` for good, and XLA's compile threads
+             exit); ``peak_rss`` itself is ``ru_maxrss`` at the end. Compile time here is the
              ahead-of-time ``lower().compile()`` alone.
 
 Compile time everywhere = first call - median of the timed calls. A timed call longer than 20 s is not
@@ -112,7 +116,8 @@ def part_n(st, repeats):
                 if scheme == "av":
                     ov += ["numerics.stencil=6", "numerics.eta=1.0"]
                 setup = build(load_scene("sod", ov))
-                S = max(20, int(round(st["pstep"] / N)))
+                # N * S ~ pstep particle-steps, but never past Sod's t_end (the waves stay off the walls)
+                S = max(20, min(int(round(st["pstep"] / N)), setup.model.n_steps))
                 C.log(f"[scaling:n] {scheme} {dtype} N={N} S={S}")
                 r = _time_simulate(setup, _fixed_steps(setup, S), repeats)
                 r.update(id=f"scaling-n-{scheme}-{dtype}-n{N}", scheme=scheme, dtype=dtype, N=N, steps=S,
@@ -209,17 +214,27 @@ def ad_child(mode, S, dx, repeats):
     else:
         raise SystemExit(f"unknown mode {mode}")
 
-    def maxrss():
+    def ru_maxrss():
         return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
-    def current_rss():
+    def status(field):
         try:
             with open("/proc/self/status") as fh:
                 for line in fh:
-                    if line.startswith("VmRSS:"):
+                    if line.startswith(field + ":"):
                         return int(line.split()[1]) / 1024.0
         except OSError:
             return None
+
+    def maxrss():
+        # phase peaks: VmHWM (the address space's high-water mark, which clear_refs resets); ru_maxrss
+        # also keeps the peak of any thread that has exited (the kernel folds it into signal->maxrss),
+        # so after XLA's compile threads exit it can no longer be reset. Without /proc: ru_maxrss.
+        v = status("VmHWM")
+        return ru_maxrss() if v is None else v
+
+    def current_rss():
+        return status("VmRSS")
 
     def reset_peak():  # Linux >= 4.0: "5" resets the peak RSS (VmHWM, and with it ru_maxrss) to the current RSS
         try:
@@ -250,15 +265,29 @@ def ad_child(mode, S, dx, repeats):
         jax.block_until_ready(out)
         return out
 
-    first, times, out = C.timed(call, repeats, long_s=LONG_S)
-    rss_exec = maxrss()  # peak of the calls alone (executable and retained allocator memory included)
+    t0 = time.perf_counter()
+    out = call()  # the first call also materialises the executable (lazy code loading): measured apart
+    first = time.perf_counter() - t0
+    rss_first = maxrss()
+    reset_peak()
+    rss_before_exec = current_rss()
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = call()
+        times.append(time.perf_counter() - t0)
+        if times[-1] > LONG_S:
+            break
+    rss_exec = maxrss()  # peak of the timed calls alone (retained allocator memory included)
     leaves = [float(x) for x in jax.tree.leaves(out)]
-    rss = max(rss_setup, rss_compile, rss_exec)
+    rss = ru_maxrss()  # the whole process, as getrusage reports it
     med = C.median(times) if times else first
     print(json.dumps(dict(mode=mode, steps=S, chunk=chunk, first_s=first, run_s=med, times_s=times,
                           compile_s=compile_s, peak_rss_MiB=rss, rss_setup_MiB=rss_setup, rss_base_MiB=rss_base,
-                          rss_compile_MiB=rss_compile, rss_after_compile_MiB=rss_after_compile, rss_exec_MiB=rss_exec,
-                          exec_growth_MiB=None if rss_after_compile is None else rss_exec - rss_after_compile,
+                          rss_compile_MiB=rss_compile, rss_after_compile_MiB=rss_after_compile, rss_first_MiB=rss_first,
+                          first_call_growth_MiB=None if rss_after_compile is None else rss_first - rss_after_compile,
+                          rss_before_exec_MiB=rss_before_exec, rss_exec_MiB=rss_exec,
+                          exec_growth_MiB=None if rss_before_exec is None or not times else rss_exec - rss_before_exec,
                           xla_memory=xla_mem, xla_temp_MiB=xla_mem.get("temp_MiB"), peak_reset=can_reset, gas_particles=setup.meta["particles"],
                           cloud_particles=setup.meta["cloud_particles"], value=leaves,
                           finite=all(v == v and abs(v) != float("inf") for v in leaves))))

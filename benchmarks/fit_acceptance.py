@@ -12,6 +12,8 @@ Parts (``--parts``, all by default; each merges its entry into the output JSON):
 ``twin_oh``    ``fitting/exp6.toml`` as shipped (frozen fit + coupled polish from test 3) on
                ``exp6_synthetic.csv``: T_ign within 5 K, tau_b2 at the cloud within 10 %, truth within two
                reported standard errors.
+``twin_oh_coupled``  the same fit in ``coupled`` mode from the start (no frozen stage), for the time/error
+               comparison of the fidelities.
 ``twin_kv``    ``fitting/exp6_kv.toml`` on ``exp6_kv_synthetic.csv``: K within 10 %, truth within 2 stderr.
 ``joint``      ``fitting/joint.toml`` (exp 6, 28, 29, 30; c2 and Ea2 shared, T_ign per experiment): c2 and
                Ea2 within their reported uncertainty, their correlation.
@@ -96,7 +98,7 @@ def part_gradients():
                 d = (float(Lj(jnp.asarray(theta + e))) - float(Lj(jnp.asarray(theta - e)))) / (2 * h)
                 rows.append(dict(rel_step=s, fd=d, rel_err=abs(d - g[i]) / abs(d)))
             fd[name] = dict(rows=rows, best_rel_err=min(r["rel_err"] for r in rows),
-                            rel_err_at_1e-3=rows[0]["rel_err"])
+                            rel_err_at_step_1e_3=rows[0]["rel_err"])
         row["fd"] = fd
         row["pass_1e-3"] = all(v["best_rel_err"] < 1e-3 for v in fd.values())
         out[mode] = row
@@ -109,10 +111,10 @@ def _within(rep, name, true, k=2.0):
                 within_2_stderr=bool(s and abs(v - true) <= k * s))
 
 
-def part_twin_oh():
+def part_twin_oh(overrides=()):
     import numpy as np
 
-    out, rep = _fit("exp6.toml")
+    out, rep = _fit("exp6.toml", overrides)
     tr = _truth("exp6")["true_parameters"]
     e = out.problem.experiments[0]
     Tc = e.cloud_temperature(np.asarray([tr["c2"], tr["T_ign"]]), out.problem.names)
@@ -128,6 +130,11 @@ def part_twin_oh():
     res["frozen_stage"] = rep["stages"].get("frozen", {}).get("params")
     res["tau_b2_cloud_reported_s"] = ex.get("tau_b2_cloud_s")
     return res
+
+
+def part_twin_oh_coupled():
+    """exp6.toml in coupled mode from the start point (no frozen stage; Jacobians by vmapped differences)."""
+    return part_twin_oh(['fit.mode="coupled"', 'optimizer.jac="fd"', "optimizer.tol=1e-6", "optimizer.gtol=1e-8"])
 
 
 def part_twin_kv():
@@ -211,7 +218,8 @@ def part_nm():
     return dict(exp6=_nm_vs_lm("exp6.toml"), joint=_nm_vs_lm("joint.toml"))
 
 
-PARTS = dict(gradients=part_gradients, twin_oh=part_twin_oh, twin_kv=part_twin_kv, joint=part_joint, nm=part_nm)
+PARTS = dict(gradients=part_gradients, twin_oh=part_twin_oh, twin_oh_coupled=part_twin_oh_coupled,
+             twin_kv=part_twin_kv, joint=part_joint, nm=part_nm)
 
 
 def main(argv=None):

@@ -11,7 +11,11 @@ Parts (``--parts``, all by default):
             burn window, from the stored inert state to the end of the data window), and its derivatives:
 
             * ``forward``: r (jitted);
-            * ``jacfwd``: ``jax.jacfwd`` of r -- the (m x 2) Jacobian LM and the standard errors use;
+            * ``jacfwd``: ``jax.jacfwd`` of r -- the (m x 2) Jacobian, tangents batched with ``vmap``;
+            * ``jvp``: the same Jacobian as one ``jax.jvp`` per parameter in one jitted call (the
+              shipped configs' ``polish.jac = "jvp"``);
+            * ``fd``: central differences (step 1e-3 relative), the 4 perturbed runs as one ``vmap``
+              batch (``jac = "fd"``; not a derivative through the simulation, for comparison);
             * ``rev-step``: ``jax.value_and_grad`` of the loss with ``jax.checkpoint`` per step
               (``fit.remat = "step"``, one stored State per step);
             * ``rev-two_level``: the same with ``jax.checkpoint`` per record *and* per step
@@ -104,6 +108,8 @@ def child_deriv(dx, kind, repeats):
         f = jax.jit(lambda z, d: r(z, d)[0])
     elif kind == "jacfwd":
         f = jax.jit(jax.jacfwd(lambda z, d: r(z, d)[0]))
+    elif kind in ("jvp", "fd"):
+        f = prob.jac_arg("coupled", kind, 1e-3)  # what the fit's LM gets for jac = "jvp" / "fd" (jitted)
     else:
         f = jax.jit(jax.value_and_grad(lambda z, d: 0.5 * jnp.sum(r(z, d)[0] ** 2)))
     rss_setup = _rss_mib()
@@ -257,7 +263,10 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="coarse resolution (dx = 16 mm) and small grids")
     ap.add_argument("--parts", default="derivs,grid,batch,nm")
     ap.add_argument("--dx", default=None, help="comma-separated resolutions for derivs (default 4e-3,8e-3)")
-    ap.add_argument("--kinds", default="forward,jacfwd,rev-step,rev-two_level")
+    ap.add_argument("--kinds", default="forward,jvp,jacfwd,fd,rev-step,rev-two_level")
+    ap.add_argument("--skip", default="4e-3:rev-step",
+                    help="dx:kind pairs not run (default: per-step checkpointing at production resolution, whose "
+                         "stored States, ~7 GB by the dx = 8 mm figure, do not fit beside other jobs)")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--child", help=argparse.SUPPRESS)
     ap.add_argument("args", nargs="?", help=argparse.SUPPRESS)
@@ -285,10 +294,14 @@ def main(argv=None):
         for dx in dxs:
             C.log(f"[fit] prepare dx={dx}")
             rows[dx] = dict(prepare=_child("prepare", dx))
+            skip = {tuple(x.split(":")) for x in a.skip.split(",") if x}
             for kind in a.kinds.split(","):
+                if (dx, kind) in skip:
+                    rows[dx][kind] = dict(status="skipped", detail="--skip")
+                    continue
                 C.log(f"[fit] {kind} dx={dx}")
                 rows[dx][kind] = _child("deriv", dx, kind, rep)
-                if rows[dx][kind]["status"] != "ok":
+                if rows[dx][kind]["status"] not in ("ok", "skipped"):
                     out["failed"].append(f"derivs.{dx}.{kind}")
             fwd = rows[dx].get("forward", {}).get("time_s")
             for kind, d in rows[dx].items():

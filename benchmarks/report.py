@@ -367,13 +367,14 @@ def section_scaling(S, resdir, current, gas):
     if ad:
         md += ["### Derivative cost and peak memory against run length", "",
                "Each row is a fresh subprocess (scene and modes in `bench_scaling.py`). `× primal` = run time / the "
-               "primal's at the same length. Memory: `peak RSS` = `ru_maxrss` of the whole process (set-up, compile and "
-               "run); `RSS growth in run` = peak during the calls minus the resident size after compiling (the peak is "
-               "reset in between through `/proc/self/clear_refs`); `XLA temp` = the compiled program's scratch buffers "
-               "(`memory_analysis().temp_size_in_bytes`), the figure that grows with run length when reverse mode stores "
-               "residuals. `compile s` = ahead-of-time `lower().compile()`.", ""]
+               "primal's at the same length. Memory: `peak RSS` = `ru_maxrss` of the whole process at its end (set-up, "
+               "compile and run; compile dominates it); `warm-call RSS growth` = the high-water mark during the timed "
+               "calls minus the resident size before them (the mark is reset through `/proc/self/clear_refs` and read "
+               "as `VmHWM`); `XLA temp` = the compiled program's scratch buffers (`memory_analysis().temp_size_in_bytes`), "
+               "the figure that grows with run length when reverse mode stores residuals. `compile s` = ahead-of-time "
+               "`lower().compile()`.", ""]
         md.append(table(["id", "mode", "steps", "chunk", "run s", "× primal", "compile s", "XLA temp MiB",
-                         "RSS growth in run MiB", "peak RSS MiB", "status"],
+                         "warm-call RSS growth MiB", "peak RSS MiB", "status"],
                         [[anchor(r["id"]), r["mode"], r["steps"], r.get("chunk") or "—", f3(r.get("run_s")),
                           f3(r.get("ratio_to_primal")), f3(r.get("compile_s")), f3(r.get("xla_temp_MiB"), ".4g"),
                           f3(r.get("exec_growth_MiB"), ".4g"), f3(r.get("peak_rss_MiB"), ".4g"),
@@ -444,32 +445,125 @@ def section_grid(G, current):
 
 
 # ---------------------------------------------------------------------------------------------
+def _fit_rows(d):
+    """Pareto rows (id, twin, stage, wall, params, rel errors) from the fitting issue's fit_acceptance.json."""
+    rows = []
+    for key, e in sorted(d.items()):
+        if not key.startswith("twin_") or not isinstance(e, dict) or "report" not in e:
+            continue
+        rep = e["report"]
+        names = rep.get("names") or list(rep.get("params", {}))
+        truth = {n: e[n]["true"] for n in names if isinstance(e.get(n), dict) and "true" in e[n]}
+        stages = rep.get("stages", {})
+        inert = sum(float(x.get("inert_wall_s") or 0.0) for x in rep.get("experiments", {}).values())
+        cached = all(x.get("inert_cached") for x in rep.get("experiments", {}).values())
+        cands = []
+        if rep.get("mode") == "frozen+coupled" and "frozen" in stages:
+            cands.append(("frozen", stages["frozen"].get("wall_s"), stages["frozen"].get("params", {}), stages["frozen"]))
+            cands.append(("frozen+coupled polish", rep.get("wall_s"), rep.get("params", {}), rep))
+        elif rep.get("mode") in ("frozen", "coupled"):
+            cands.append((rep["mode"], rep.get("wall_s"), rep.get("params", {}), rep))
+        for stage, wall, params, src in cands:
+            err = {n: abs(params[n] - truth[n]) / abs(truth[n]) for n in names if n in params and n in truth and truth[n]}
+            rows.append(dict(id=f"fit-{key.replace('_', '-')}-{stage.split()[0].replace('+', '-')}", twin=key, stage=stage,
+                             wall_s=wall, params=params, truth=truth, rel_err=err,
+                             max_rel_err=max(err.values()) if err else None, forward_evals=src.get("forward_evals"),
+                             iterations=src.get("iterations"), reason=src.get("reason"), inert_s=inert,
+                             inert_cached=cached, mode=rep.get("mode")))
+    return rows
+
+
 def section_fit(resdir, repo_results, fit_costs):
     md = ["## 5. Fitting: recovered-parameter error against wall time", ""]
-    files = sorted(set(glob.glob(os.path.join(resdir, "fit_*.json")) + glob.glob(os.path.join(repo_results, "fit_*.json"))))
-    par = [f for f in files if os.path.basename(f) != "fit_costs.json"]
-    if not par:
-        md.append("**Pending.** The fitting engineer's outputs (`benchmarks/results/fit_*.json` with the frozen / "
-                  "coupled / frozen + coupled-polish twin-data fits) do not exist yet, so no number is reported here.")
+    files = sorted(set(glob.glob(os.path.join(resdir, "fit_*.json")) + glob.glob(os.path.join(repo_results, "fit_*.json"))),
+                   key=lambda f: (os.path.basename(f), f))
+    seen, par = set(), []
+    for f in files:  # one per name, the output folder first
+        if os.path.basename(f) not in seen and os.path.basename(f) != "fit_costs.json":
+            seen.add(os.path.basename(f))
+            par.append(f)
+    acc = [f for f in par if os.path.basename(f) == "fit_acceptance.json"]
+    rows = []
+    if acc:
+        d = load(acc[0]) or {}
+        md.append(f"From the fitting issue's `{os.path.basename(acc[0])}`, written by **`{d.get('command', '?')}`** at "
+                  f"{d.get('date', '?')} (load average before {d.get('loadavg_before')}), **not** by this command: "
+                  "`run.py` reads it as it is (twin-data fits take minutes each). Twin data: synthetic curves "
+                  "made by the model itself from known parameters (`fitting/data/*_synthetic.json`). Error = "
+                  "|fitted − true| / true per parameter; wall = the fit's own wall time (stage wall for the frozen "
+                  "stage, the whole fit for frozen + coupled polish). The inert history that frozen mode needs "
+                  "was read from the disk cache (`inert s` = its run time, 0 when cached).")
+        md.append("")
+        rows = _fit_rows(d)
+        if rows:
+            md.append(table(["id", "twin", "stage", "wall s", "inert s", "iterations", "forward evals", "stop",
+                             "fitted", "true", "max rel err"],
+                            [[anchor(r["id"]), r["twin"], r["stage"], f3(r["wall_s"]), f3(r["inert_s"]),
+                              r["iterations"], r["forward_evals"], r["reason"],
+                              ", ".join(f"{k} = {f3(v, '.4g')}" for k, v in r["params"].items()),
+                              ", ".join(f"{k} = {f3(v, '.4g')}" for k, v in r["truth"].items()),
+                              pct(r["max_rel_err"])] for r in rows]))
+            md.append("")
+            modes = {r["mode"] for r in rows}
+            if "coupled" not in modes:
+                md.append("- **coupled-only fit: pending.** The fitting outputs hold no twin fit run in `coupled` mode "
+                          "from the start point, so its error–time point is not reported.")
+            series = {}
+            for r in rows:
+                series.setdefault(r["twin"], []).append((r["wall_s"], r["max_rel_err"]))
+            plot_pareto(os.path.join(resdir, "pareto_fit.png"),
+                        [(k, v, dict(marker="o", lw=1.5)) for k, v in series.items()], "fit wall time [s]",
+                        "max relative parameter error", "twin-data fits: parameter error against wall time")
+            md += ["", "![fit Pareto](results/pareto_fit.png)", ""]
+        nm = d.get("nm") or {}
+        if nm:
+            md += ["Gradient fit (LM with forward-mode Jacobians) against Nelder–Mead on the same frozen-mode loss "
+                   "(same file):", ""]
+            md.append(table(["id", "fit", "params", "LM evals", "LM wall s", "NM evals to reach LM loss", "NM wall s to reach",
+                             "evals ratio"],
+                            [[anchor(f"fit-nm-{k}"), v.get("config"), v.get("p"), v.get("lm", {}).get("forward_evals"),
+                              f3(v.get("lm", {}).get("wall_s")), v.get("nelder_mead", {}).get("evals_to_reach"),
+                              f3(v.get("nelder_mead", {}).get("wall_s_to_reach")), f3(v.get("ratio_evals_to_reach"))]
+                             for k, v in nm.items() if isinstance(v, dict) and "lm" in v]))
+            md.append("")
+    if not rows:
+        md.append("**Pending.** The fitting engineer's outputs (`benchmarks/results/fit_*.json` with frozen / coupled / "
+                  "frozen + coupled-polish twin-data fits) are missing or hold no twin fit, so no number is reported.")
+        md.append("")
     for f in par:
-        d = load(f)
-        md.append(f"From `{os.path.relpath(f, os.path.dirname(resdir))}` ({(d or {}).get('command', '?')}, "
-                  f"{(d or {}).get('date', '?')}):")
-        md.append("")
-        rows = (d or {}).get("rows") or (d or {}).get("results") or []
-        if rows and isinstance(rows, list) and isinstance(rows[0], dict):
-            keys = [k for k in rows[0] if not isinstance(rows[0][k], (list, dict))][:10]
-            md.append(table(["id"] + keys, [[anchor(r.get("id", f"fit-{os.path.basename(f)[4:-5]}-{i}"))] +
-                                            [f3(r.get(k)) for k in keys] for i, r in enumerate(rows)]))
-        else:
-            md.append("```\n" + json.dumps(d, indent=1)[:3000] + "\n```")
-        md.append("")
+        if f in acc:
+            continue
+        d = load(f) or {}
+        md.append(f"- also present: `{os.path.basename(f)}` ({d.get('command', '?')}, {d.get('date', '?')}).")
     if fit_costs:
         name, d, cur = fit_costs
-        md.append(f"Derivative/forward cost ratios from the fitting issue's `benchmarks/fit_bench.py` are in "
-                  f"`results/{name}` ({'this run' if cur else 'an earlier run at ' + str(d.get('date'))}).")
+        md.append(f"- coupled-mode derivative/forward ratios, peak memory and grid/batch throughput from the fitting issue's "
+                  f"`benchmarks/fit_bench.py`: `results/{name}` ({'run by this command' if cur else 'an earlier run at ' + str(d.get('date'))}).")
+        md += _fit_costs_table(d)
     md.append("")
     return md
+
+
+def _fit_costs_table(d):
+    """A compact view of fit_costs.json's derivative rows, whatever their exact layout."""
+    rows = []
+    der = d.get("derivs")
+    items = der if isinstance(der, list) else (list(der.values()) if isinstance(der, dict) else [])
+    flat = []
+    for it in items:
+        if isinstance(it, dict) and ("kind" in it or "ratio" in it):
+            flat.append(it)
+        elif isinstance(it, list):
+            flat += [x for x in it if isinstance(x, dict)]
+        elif isinstance(it, dict):
+            flat += [x for x in it.values() if isinstance(x, dict) and ("kind" in x or "ratio" in x)]
+    for r in flat:
+        rows.append([anchor(f"fitcost-{r.get('kind', '?')}-dx{r.get('dx', '?')}".replace(".", "p")), r.get("kind"),
+                     r.get("dx"), f3(r.get("run_s", r.get("time_s"))), f3(r.get("ratio")), f3(r.get("peak_rss_MiB"), ".4g"),
+                     f3(r.get("xla_temp_MiB"), ".4g")])
+    if not rows:
+        return []
+    return ["", table(["id", "kind", "dx m", "time s", "× forward", "peak RSS MiB", "XLA temp MiB"], rows), ""]
 
 
 # ---------------------------------------------------------------------------------------------

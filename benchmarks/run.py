@@ -81,8 +81,12 @@ def run_one(name, quick, resdir, logdir, timeout):
     C.log(f"[run] {name}: {cmd_text}")
     t_start = time.time()
     rc, out, err, sec = C.run_python(args, timeout=timeout)
-    with open(os.path.join(logdir, f"{name}.log"), "w") as f:
-        f.write(f"$ {cmd_text}\n# exit {rc}, {sec:.1f} s\n--- stdout ---\n{out}\n--- stderr ---\n{err}\n")
+    try:  # a log that cannot be written must not lose the measurement
+        os.makedirs(logdir, exist_ok=True)
+        with open(os.path.join(logdir, f"{name}.log"), "w") as f:
+            f.write(f"$ {cmd_text}\n# exit {rc}, {sec:.1f} s\n--- stdout ---\n{out}\n--- stderr ---\n{err}\n")
+    except OSError as e:
+        C.log(f"[run] could not write the log of {name}: {e}")
     info.update(seconds=sec, command=cmd_text, rc=rc, loadavg_after=C.loadavg(), started=t_start)
     if rc != 0:
         return dict(info, status="failed", detail=f"exit {rc}: {C.last_lines(err or out)}")

@@ -423,3 +423,23 @@ def test_grid_cli_landscape(fit_run):
     assert abs(math.log(best["c2"] / fit["c2"])) <= math.log(1e-4 / 3e-6) / 8 + 1e-9
     # the grid loss at the fitted point's neighbours is not below the fitted loss
     assert np.nanmin(g["loss"]) >= fit_run["report"]["loss"] - 1e-6 * fit_run["report"]["loss"]
+
+
+def test_curve_from_hdf5_group_relative_to_config(tmp_path):
+    """A config's curve may be an HDF5 group (file.h5:/group), relative to the config file."""
+    import h5py
+
+    from diffsph.fit import driver
+
+    c = load_curve(FITTING / "data" / "exp6_synthetic.csv")
+    (tmp_path / "data").mkdir()
+    with h5py.File(tmp_path / "data" / "cam.h5", "w") as f:
+        g = f.create_group("run1")
+        g["time_s"], g["intensity"], g["sigma"] = c.t, c.y, c.sigma
+    p = write_config(tmp_path, curve="data/cam.h5:/run1")
+    prob = driver.Problem(fitconfig.load_fit_config(p))
+    e = prob.experiments[0]
+    assert e.curve.source.endswith("cam.h5:/run1")
+    keep = (c.t >= -0.5e-3) & (c.t <= 3.5e-3)
+    np.testing.assert_array_equal(e.curve.y, c.y[keep])
+    assert prob.sigma_known and prob.n_linear == 2

@@ -88,3 +88,18 @@ def test_cost_of_the_particle_phase_runs_the_gas_alone_at_equal_resolution():
     assert c["step_cost_ratio"] is not None and c["step_cost_ratio"] > 0
     with pytest.raises(ValueError):
         coupling.cost_of_particle_phase(load_scene("exp6"))
+
+
+def test_run_cost_flag_reports_the_particle_phase_cost_in_json(capsys):
+    """`diffsph run SCENE --cost --json` carries particle_phase_cost: both runs at equal steps and dt."""
+    rc = cli.main(["run", "dustywave", "--set", "numerics.particles=32", "--set", "run.t_end=0.5", "--cost",
+                   "--json"])
+    assert rc == 0
+    s = json.loads(capsys.readouterr().out)
+    c = s["particle_phase_cost"]
+    assert c["two_phase"]["steps"] == c["gas_only"]["steps"] == s["steps"]
+    assert c["two_phase"]["dt_s"] == c["gas_only"]["dt_s"]
+    assert c["two_phase"]["us_per_step"] > 0 and c["gas_only"]["us_per_step"] > 0
+    # without the flag the summary has no cost entry (the second run is opt-in)
+    assert cli.main(["run", "dustywave", "--set", "numerics.particles=32", "--set", "run.t_end=0.5", "--json"]) == 0
+    assert "particle_phase_cost" not in json.loads(capsys.readouterr().out)

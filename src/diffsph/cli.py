@@ -63,6 +63,9 @@ def _configure_run(p):
     p.add_argument("--out", metavar="FILE.h5", help="write the run to this HDF5 file (atomically)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    from . import cli_ignition
+
+    cli_ignition.add_run_arguments(p)
 
 
 def _add_set(p):
@@ -123,6 +126,9 @@ def cmd_run(args) -> int:
     if out is not None:
         dio.write_result(out, res)
     s = dict(res.summary)
+    from . import cli_ignition
+
+    s.update(cli_ignition.extra_run_summary(args, cfg, res))
     if args.json:
         for k in JSON_KEYS:
             s.setdefault(k, None)

@@ -271,7 +271,8 @@ def _stage_dict(res, wall, names) -> dict:
     return dict(method=res.method, reason=res.reason, converged=bool(res.converged), loss=float(res.loss),
                 iterations=int(res.iterations), forward_evals=int(res.forward_evals), n_residual=int(res.n_residual),
                 n_jacobian=int(res.n_jacobian), n_gradient=int(res.n_gradient), wall_s=float(wall),
-                params={n: float(v) for n, v in zip(names, res.theta)})
+                params={n: float(v) for n, v in zip(names, res.theta)},
+                history=[float(h) for h in res.history], eval_history=[int(e) for e in res.eval_history])
 
 
 class FitOutcome:

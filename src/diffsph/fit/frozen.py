@@ -18,7 +18,9 @@ The burn ODE of each parcel is then integrated along those histories with ``lax.
 :mod:`diffsph.burn.ignition`; the Reynolds number follows the shrinking diameter as in the
 coupled stepper).  One interval uses an exponential Heun step,
 ``m_{n+1} = m_n exp(-(k_n + k*_{n+1}) dt/2)`` with the predictor ``k*`` at the end-point inputs and
-the predicted mass, so the mass stays in ``[0, m_0]`` and the scheme is second order.  The model
+the predicted mass, so the mass stays in ``[0, m_0]`` and the scheme is second order; a parcel below
+1e-15 of its initial mass counts as burnt out (m = 0; its exponential tail would otherwise reach the
+subnormal range, where forward-mode tangents overflow).  The model
 intensity is the cloud's total burn rate ``sum_j m_j k_j`` on the record grid (``burn_rate``;
 ``burn_rate_rad`` weights it by ``(T_d/1000 K)^4``), the same definitions as the simulator's
 records (:func:`diffsph.coupling.dust_diagnostics`).
@@ -392,6 +394,9 @@ def frozen_parcels(hist_arrays, params, settings, d0, rho_m, dt_rec):
         g1 = switch(g, inp[0])
         k_pred = k_of(m * jnp.exp(-k * dt_rec), g1, *inp)
         m1 = m * jnp.exp(-0.5 * (k + k_pred) * dt_rec)
+        # a parcel below 1e-15 of its mass has burnt out: set it to 0 (exactly handled by the rate
+        # laws) instead of letting it decay through the subnormal range, where the tangents overflow
+        m1 = jnp.where(m1 > 1e-15 * m0, m1, 0.0)
         k1 = k_of(m1, g1, *inp)
         return (m1, g1, k1), (m1 * k1, m1)
 
