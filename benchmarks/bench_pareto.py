@@ -82,6 +82,18 @@ def _measure(cfg, repeats, long_s):
                      compile_s=max(0.0, res.wall_s - wall) if times else res.compile_s)
 
 
+def _star_region(problem, res):
+    """T2 (median between contact and shock) and the contact pressure blip of the last snapshot, by
+    exactly the peers' definitions (``benchmarks/peers/run_peers.py: analyse``)."""
+    sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "peers"))
+    import run_peers
+
+    sn = res.snapshots
+    r = dict(problem=problem, status="ok", x=sn["x"][-1].tolist(), rho=sn["rho"][-1].tolist(), p=sn["p"][-1].tolist())
+    run_peers.analyse(r, run_peers.load_exact())
+    return {k: r.get(k) for k in ("T2", "T2_exact", "T2_err", "blip", "p_star_exact")}
+
+
 def _row(problem, scheme, key, val, extra, repeats, long_s):
     from diffsph.config import load_scene
 
@@ -96,6 +108,7 @@ def _row(problem, scheme, key, val, extra, repeats, long_s):
                overrides=ov, finite=bool(s["finite"]), error_text=s["error"], **t)
     if problem in ("sod", "strong") and s["finite"]:
         row["l1_density"] = s["l1_density"]
+        row.update(_star_region(problem, res))
     if problem == "exp6" and s["finite"]:
         ideal = s["ideal"]
         for k in ("shock_mach", "p5_Pa", "T5_K"):

@@ -106,15 +106,27 @@ def part_gradients():
 
 
 def _within(rep, name, true, k=2.0):
+    """Truth against the reported errors: Gauss-Newton (``stderr``) and, when the fit profiled,
+    the profile-likelihood interval (two profile half-widths on the truth's side of the optimum)."""
     v, s = rep["params"][name], rep["stderr"][name]
-    return dict(fit=v, true=true, stderr=s, rel_err=(v - true) / true, z=(v - true) / s if s else None,
-                within_2_stderr=bool(s and abs(v - true) <= k * s))
+    out = dict(fit=v, true=true, stderr=s, rel_err=(v - true) / true, z=(v - true) / s if s else None,
+               within_2_stderr=bool(s and abs(v - true) <= k * s))
+    pr = (rep.get("profile") or {}).get(name)
+    if pr:
+        lo, up = pr["lower"], pr["upper"]
+        side = (v - lo) if true < v else (up - v) if up is not None else None
+        if true < v and lo is None:
+            side = None
+        out.update(profile_lower=lo, profile_upper=up,
+                   within_2_profile=bool(side is None or abs(v - true) <= k * side),
+                   z_profile=(abs(v - true) / side if side else None))
+    return out
 
 
 def part_twin_oh(overrides=()):
     import numpy as np
 
-    out, rep = _fit("exp6.toml", overrides)
+    out, rep = _fit("exp6.toml", list(overrides) + ["uncertainty.profile=true"])
     tr = _truth("exp6")["true_parameters"]
     e = out.problem.experiments[0]
     Tc = e.cloud_temperature(np.asarray([tr["c2"], tr["T_ign"]]), out.problem.names)
@@ -126,7 +138,9 @@ def part_twin_oh(overrides=()):
                c2=_within(rep, "c2", tr["c2"]))
     res["pass"] = dict(T_ign_within_5K=abs(rep["params"]["T_ign"] - tr["T_ign"]) < 5.0,
                        tau_b2_within_10pct=abs(res["tau_b2_rel_err"]) < 0.10,
-                       truth_within_2_stderr=res["T_ign"]["within_2_stderr"] and res["c2"]["within_2_stderr"])
+                       truth_within_2_stderr=res["T_ign"]["within_2_stderr"] and res["c2"]["within_2_stderr"],
+                       truth_within_2_profile=bool(res["T_ign"].get("within_2_profile") and
+                                                   res["c2"].get("within_2_profile")))
     res["frozen_stage"] = rep["stages"].get("frozen", {}).get("params")
     res["tau_b2_cloud_reported_s"] = ex.get("tau_b2_cloud_s")
     return res
@@ -137,12 +151,16 @@ def part_twin_oh_coupled():
     return part_twin_oh(['fit.mode="coupled"', 'optimizer.jac="fd"', "optimizer.tol=1e-6", "optimizer.gtol=1e-8"])
 
 
-def part_twin_kv():
-    out, rep = _fit("exp6_kv.toml")
+def part_twin_kv(overrides=("uncertainty.profile=true",)):
+    """exp6_kv.toml as shipped, plus profile-likelihood intervals (the Gauss-Newton errors of this fit
+    understate the loss's own width several times: docs/fitting.md)."""
+    out, rep = _fit("exp6_kv.toml", overrides)
     tr = _truth("exp6_kv")["true_parameters"]
     res = dict(report=rep, K=_within(rep, "K", tr["K"]), T_ign=_within(rep, "T_ign", tr["T_ign"]))
     res["pass"] = dict(K_within_10pct=abs(res["K"]["rel_err"]) < 0.10,
-                       truth_within_2_stderr=res["K"]["within_2_stderr"] and res["T_ign"]["within_2_stderr"])
+                       truth_within_2_stderr=res["K"]["within_2_stderr"] and res["T_ign"]["within_2_stderr"],
+                       truth_within_2_profile=bool(res["K"].get("within_2_profile") and
+                                                   res["T_ign"].get("within_2_profile")))
     return res
 
 

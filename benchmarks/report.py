@@ -146,16 +146,20 @@ def section_pareto(P, peers, resdir, current, current_peers):
         trows = []
         for r in ours:
             trows.append([anchor(r["id"]), "diffsph", r["scheme"], r["particles"], r["steps"], f3(r.get("wall_s")),
-                          r.get("repeats"), f3(r.get("compile_s")), f3(r.get(errkey)),
+                          r.get("repeats"), f3(r.get("compile_s")), f3(r.get(errkey)), pct(r.get("T2_err")), pct(r.get("blip")),
                           "ok" if r["finite"] else ("expected failure (av stencil limit): " if r.get("expected_failure")
                                                     else "failed: ") + str(r.get("error_text"))])
         for r in theirs:
             ok = str(r.get("status", "")).startswith("ok")
             trows.append([anchor(peer_id(r)), r["peer"] + " " + str(r.get("peer_version", "")), peer_label(r).split(" ", 1)[1],
                           r.get("n_particles", r.get("resolution")), r.get("n_steps", "—"), f3(r.get("wall_s")), 1,
-                          f3(r.get("setup_s")), f3(r.get("L1_rho")), "ok" if ok else str(r.get("status"))[:300]])
+                          f3(r.get("setup_s")), f3(r.get("L1_rho")), pct(r.get("T2_err")), pct(r.get("blip")),
+                          "ok" if ok else str(r.get("status"))[:300]])
         md.append(table(["id", "code", "scheme", "particles / cells", "steps", "wall s", "n rep", "compile s", errname,
-                         "status"], trows))
+                         "T2 error", "contact p blip", "status"], trows))
+        md += ["", "`T2 error`: median temperature between contact and shock against the exact one; `contact p blip`: "
+                   "max |p − p*|/p* within half the distance from the contact to the nearer wave — the same "
+                   "definitions for every code (`run_peers.py: analyse`)."]
         png = f"pareto_{prob}.png"
         series = []
         for sch in ("gsph", "av"):
@@ -460,9 +464,12 @@ def _fit_rows(d):
         cands = []
         if rep.get("mode") == "frozen+coupled" and "frozen" in stages:
             cands.append(("frozen", stages["frozen"].get("wall_s"), stages["frozen"].get("params", {}), stages["frozen"]))
-            cands.append(("frozen+coupled polish", rep.get("wall_s"), rep.get("params", {}), rep))
+            # stage walls (optimisation only: no inert run, no profile-likelihood intervals)
+            polish = (stages["frozen"].get("wall_s") or 0.0) + (stages.get("coupled", {}).get("wall_s") or 0.0)
+            cands.append(("frozen+coupled polish", polish, rep.get("params", {}), rep))
         elif rep.get("mode") in ("frozen", "coupled"):
-            cands.append((rep["mode"], rep.get("wall_s"), rep.get("params", {}), rep))
+            st = stages.get(rep["mode"], {})
+            cands.append((rep["mode"], st.get("wall_s", rep.get("wall_s")), rep.get("params", {}), rep))
         for stage, wall, params, src in cands:
             err = {n: abs(params[n] - truth[n]) / abs(truth[n]) for n in names if n in params and n in truth and truth[n]}
             rows.append(dict(id=f"fit-{key.replace('_', '-')}-{stage.split()[0].replace('+', '-')}", twin=key, stage=stage,
@@ -564,6 +571,87 @@ def _fit_costs_table(d):
     if not rows:
         return []
     return ["", table(["id", "kind", "dx m", "time s", "× forward", "peak RSS MiB", "XLA temp MiB"], rows), ""]
+
+
+# ---------------------------------------------------------------------------------------------
+def section_verify(V, current):
+    """Two-phase accuracy figures (bench_verify.py): convergence studies, jump conditions,
+    conservation, the inert cloud in experiment 6."""
+    md = ["## 6. Two-phase verification", ""]
+    if V is None:
+        return md + ["**Pending.** `results/verify.json` is missing (run `python benchmarks/bench_verify.py`).", ""]
+    pv = provenance(V, current)
+    md += ([pv, ""] if pv else []) + ["Accuracy figures of the particle phase that docs/two_phase.md quotes (`benchmarks/bench_verify.py`; "
+           "its docstring defines each row). Wall times here are single runs, not benchmarks.", ""]
+    rows = {r["id"]: r for r in V.get("rows", [])}
+    conv = []
+    for key in ("verify-dustywave", "verify-dustywave_strong", "verify-dustyshock"):
+        r = rows.get(key)
+        if not r:
+            continue
+        res = "N" if "dustywave" in key else "dx"
+        for i, p in enumerate(r["points"]):
+            og = r["order_gas"][i - 1] if i > 0 else None
+            od = r["order_dust"][i - 1] if i > 0 else None
+            extra = (f"amp {pct(p.get('gas_amplitude_error'))}, phase {f3(p.get('gas_phase_error_rad'))} rad"
+                     if "gas_amplitude_error" in p else f"shock at {f3(p.get('shock_x'), '.5g')} (exact {f3(p.get('shock_x_exact'), '.5g')})")
+            conv.append([anchor(f"{key}-{res}{p[res]:g}".replace(".", "p")), r["scene"], f"{res} = {p[res]:g}",
+                         f3(p["gas_velocity_l1"]), f3(og), f3(p["dust_velocity_l1"]), f3(od), extra,
+                         "yes" if p.get("finite") else "**NO**"])
+    if conv:
+        md += ["### Convergence against analytic two-phase solutions", "",
+               table(["id", "scene", "resolution", "gas v L1", "order", "dust v L1", "order", "also", "finite"], conv), ""]
+    r = rows.get("verify-relaxed-jump")
+    if r:
+        md += ["### Relaxed state behind a dusty shock against the mixture's Rankine–Hugoniot jump", "",
+               table(["id", "quantity", "numerical", "relaxed (exact)", "relative error"],
+                     [[anchor(f"verify-relaxed-{k}".replace("_", "")), k, f3(r["numerical"][k], ".6g"),
+                       f3(r["relaxed"][k], ".6g"), pct(v)] for k, v in r["rel_error"].items()]), ""]
+    cons = [rows[k] for k in ("verify-conservation-gas", "verify-conservation-split") if k in rows]
+    if cons:
+        md += ["### Closed tube, every coupling term on (drag, heat, radiation, collisions)", "",
+               table(["id", "drag heating to", "mass change", "energy change", "max T_d K"],
+                     [[anchor(c["id"]), c["drag_heating"], f3(c["mass_rel_change"], ".2e"),
+                       f3(c["energy_rel_change"], ".2e"), f3(c["max_particle_temperature_K"], ".4g")] for c in cons]), ""]
+    comb = [rows[k] for k in ("verify-burnout-conservation", "verify-heat-release") if k in rows]
+    if comb:
+        md += ["### Burning cloud in a closed box (`burn_box`)", "",
+               table(["id", "check", "burnt", "figure"],
+                     [[anchor(c["id"]), "complete K&V burnout: mass / energy change" if "mass_rel_change" in c
+                       else f"O&H, heat release Q = {c['Q_J_kg']:g} J/kg: max abs(E(t) − E(0) − Q·burnt(t))",
+                       pct(c["burnt_fraction"]),
+                       (f"{f3(c['mass_rel_change'], '.2e')} / {f3(c['energy_rel_change'], '.2e')}" if "mass_rel_change" in c
+                        else f"{f3(c['max_error_rel_to_E'], '.2e')} of E, {f3(c['max_error_rel_to_released'], '.2e')} of the heat released")]
+                      for c in comb]), ""]
+    grads = [r for k, r in rows.items() if k.startswith("verify-grad-")]
+    if grads:
+        md += ["### Gradients through the reactive run against central differences (`burn_box`)", "",
+               table(["id", "model", "parameter", "value", "FD step", "burnt share", "jax.grad", "central FD", "relative difference"],
+                     [[anchor(g["id"]), g["model"], g["param"], f3(g["value"], ".4g"), f3(g["fd_step"], ".2g"), pct(g["burnt"]),
+                       f3(g["grad"], ".6g"), f3(g["fd"], ".6g"), f3(g["rel_diff"], ".2e")] for g in grads]), ""]
+    r = rows.get("verify-exp6-inert")
+    if r:
+        names = list(r["change_overall"])
+        md += [f"### exp6 with the inert cloud against the gas alone (dx = {r['dx'] * 1e3:g} mm, to {r['t_end'] * 1e3:g} ms)", "",
+               "Largest change of the 0.25 ms median pressure, before the shock reflected through the cloud "
+               "reaches the sensor, over the whole run, and over the whole run with drag alone:", "",
+               table(["id", "sensor", "before reflected wave", "whole run", "whole run (drag only)"],
+                     [[anchor(f"verify-exp6-inert-{n}"), n, pct(r["change_before_reflected"][n]), pct(r["change_overall"][n]),
+                       pct(r["change_overall_drag_only"][n])] for n in names]), "",
+               table(["id", "figure", "value", "paper / reference"],
+                     [[anchor("verify-exp6-inert-p5"), "p5 at S8, cloud / gas − 1 (all terms)", pct(r["p5_change"]),
+                       "paper: slightly higher"],
+                      [anchor("verify-exp6-inert-p5-drag"), "p5 at S8, cloud / gas − 1 (drag only)",
+                       pct(r["p5_change_drag_only"]), "paper: slightly higher"],
+                      [anchor("verify-exp6-inert-dv1"), "max relative velocity, first peak", f3(r["dv_first_peak_m_s"], ".4g") + " m/s",
+                       "u2 of the incident shock"],
+                      [anchor("verify-exp6-inert-dv2"), "max relative velocity, second peak",
+                       f"{f3(r['dv_second_peak_m_s'], '.4g')} m/s at {f3((r['dv_second_peak_t_s'] or 0) * 1e3, '.4g')} ms",
+                       "paper: as high as 200 m/s"],
+                      [anchor("verify-exp6-inert-Td"), "max T_d at the incident reflection",
+                       f"{f3(r['max_Td_at_reflection_K'], '.4g')} K (from {f3(r['max_Td_initial_K'], '.4g')} K)",
+                       "particles heat before the reflection"]]), ""]
+    return md
 
 
 # ---------------------------------------------------------------------------------------------
@@ -675,6 +763,7 @@ def write_report(outdir, meta, data, runs):
     body += guard("3. Cost scaling", section_scaling, S, resdir, sc, gas)
     body += guard("4. Grids across devices", section_grid, G, gc)
     body += guard("5. Fitting", section_fit, resdir, repo_results, fitc)
+    body += guard("6. Two-phase verification", section_verify, *data.get("verify", (None, False)))
     body += ["## Reproduce", "", "```bash", "pip install -e '.[bench]'   # plus the peers: see benchmarks/peers/README.md",
              "python benchmarks/run.py          # full (this file)", "python benchmarks/run.py --quick  # smoke check",
              "```", ""]

@@ -15,6 +15,7 @@ pareto      benchmarks/bench_pareto.py                                  pareto.j
 peers       benchmarks/peers/run_peers.py (PySPH, Clawpack/PyClaw)      peers.json
 scaling     benchmarks/bench_scaling.py                                 scaling.json
 grid        benchmarks/bench_grid_devices.py                            grid_devices.json
+verify      benchmarks/bench_verify.py (two-phase accuracy figures)     verify.json
 gas         benchmarks/gas_bench.py (if present)                        gas*.json / gas*.md
 fit         benchmarks/fit_bench.py (if present)                        fit_costs.json
 ==========  ==========================================================  =============================
@@ -37,9 +38,9 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 import _common as C  # noqa: E402
 
-ORDER = ["pareto", "peers", "scaling", "grid", "gas", "fit"]
+ORDER = ["pareto", "peers", "grid", "verify", "scaling", "gas", "fit"]
 OWN = {"pareto": ("bench_pareto.py", "pareto.json"), "scaling": ("bench_scaling.py", "scaling.json"),
-       "grid": ("bench_grid_devices.py", "grid_devices.json")}
+       "grid": ("bench_grid_devices.py", "grid_devices.json"), "verify": ("bench_verify.py", "verify.json")}
 EXTERNAL = {"gas": "gas_bench.py", "fit": "fit_bench.py"}
 
 
@@ -140,7 +141,8 @@ def main(argv=None):
     # gather: fresh JSON for what ran now, earlier JSON (labelled) for the rest
     data = {}
     for key, fname, bench in (("pareto", "pareto.json", "pareto"), ("peers", "peers.json", "peers"),
-                              ("scaling", "scaling.json", "scaling"), ("grid", "grid_devices.json", "grid")):
+                              ("scaling", "scaling.json", "scaling"), ("grid", "grid_devices.json", "grid"),
+                              ("verify", "verify.json", "verify")):
         d = _load(os.path.join(resdir, fname))
         data[key] = (d, bench in runs and runs[bench]["status"] == "ok")
         if d is None and bench in runs and runs[bench]["status"] == "ok":

@@ -32,10 +32,11 @@ def test_bench_quick(tmp_path):
     assert cp.returncode == 0, cp.stderr[-3000:]
     text = (out / "RESULTS.md").read_text()
     assert "Produced by **`python benchmarks/run.py --quick" in text
-    for anchor in ('id="pareto-sod-gsph-n100"', 'id="scaling-n-gsph-float64-n1000"', 'id="grid-simulate-d2"'):
+    for anchor in ('id="pareto-sod-gsph-n100"', 'id="scaling-n-gsph-float64-n1000"', 'id="grid-simulate-d2"',
+                   'id="verify-relaxed-p"', 'id="verify-dustywave-N32"', 'id="verify-conservation-gas"'):
         assert anchor in text
     res = out / "results"
-    for name in ("pareto.json", "peers.json", "scaling.json", "grid_devices.json", "run_meta.json"):
+    for name in ("pareto.json", "peers.json", "scaling.json", "grid_devices.json", "verify.json", "run_meta.json"):
         d = json.loads((res / name).read_text())
         assert d.get("nonfinite", []) == [], name
         assert all(math.isfinite(x) for x in _finite_numbers(d)), name

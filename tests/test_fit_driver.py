@@ -443,3 +443,23 @@ def test_curve_from_hdf5_group_relative_to_config(tmp_path):
     keep = (c.t >= -0.5e-3) & (c.t <= 3.5e-3)
     np.testing.assert_array_equal(e.curve.y, c.y[keep])
     assert prob.sigma_known and prob.n_linear == 2
+
+
+def test_fit_reports_profile_likelihood_intervals_when_asked(tmp_path):
+    """[uncertainty] profile = true: each parameter gets a profile interval that brackets the
+    optimum, whose rise of the loss at its ends is the 1-sigma Delta (0.5 with sigma given)."""
+    p = write_config(tmp_path, extra="\n[uncertainty]\nprofile = true\n")
+    rc, o, e = invoke("fit", p, "--json")
+    assert rc == 0, e
+    r = json.loads(o)
+    for n in ("c2", "T_ign"):
+        pr = r["profile"][n]
+        assert pr["lower"] < r["params"][n] < pr["upper"]
+        assert r["stderr_profile"][n] == pytest.approx(0.5 * (pr["upper"] - pr["lower"]))
+        # the sampled profile straddles the Delta it was asked to reach, on both sides
+        d = [q[1] for q in pr["points"]]
+        assert min(d) < 0.5 <= max(d) and pr["delta"] == 0.5
+        assert pr["evals"] > 0
+    # the human report prints the intervals
+    rc, o, e = invoke("fit", p)
+    assert rc == 0 and "profile-likelihood 1-sigma interval" in o

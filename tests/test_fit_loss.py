@@ -20,12 +20,7 @@ scipy_optimize = pytest.importorskip("scipy.optimize")
 scipy_linalg = pytest.importorskip("scipy.linalg")
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _x64():
-    old = jax.config.jax_enable_x64
-    jax.config.update("jax_enable_x64", True)
-    yield
-    jax.config.update("jax_enable_x64", old)
+pytestmark = pytest.mark.usefixtures("x64")
 
 
 T = np.linspace(0.0, 4e-3, 120)

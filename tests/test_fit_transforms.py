@@ -19,12 +19,7 @@ from diffsph.fit.transforms import (ParamError, ParamSpace, ParamSpec, from_unco
                                     to_unconstrained, transform_jacobian)
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _x64():
-    old = jax.config.jax_enable_x64
-    jax.config.update("jax_enable_x64", True)
-    yield
-    jax.config.update("jax_enable_x64", old)
+pytestmark = pytest.mark.usefixtures("x64")
 
 
 def _space():

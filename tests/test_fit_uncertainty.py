@@ -20,27 +20,10 @@ from diffsph.fit.transforms import ParamSpace, ParamSpec, from_unconstrained
 from diffsph.fit.uncertainty import fit_uncertainty, gauss_newton_uncertainty
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _x64():
-    old = jax.config.jax_enable_x64
-    jax.config.update("jax_enable_x64", True)
-    yield
-    jax.config.update("jax_enable_x64", old)
+pytestmark = pytest.mark.usefixtures("x64")
 
 
-# burn-pulse toy (same as tests/test_fit_optimize.py)
-T_GAS, T_0, TAU_H, W = 1500.0, 300.0, 0.5e-3, 0.05e-3
-T = np.linspace(0.0, 4e-3, 200)
-TRUTH = np.array([718.0, 0.8e-3])
-SCALE = 3.7
-SPACE = ParamSpace([ParamSpec("T_ign", 900.0, 400.0, 1400.0),
-                    ParamSpec("tau", 2e-3, 1e-5, 1e-1, "log")])
-
-
-def pulse(theta):
-    td = -TAU_H * jnp.log((T_GAS - theta[0]) / (T_GAS - T_0))
-    x = T - td
-    return jax.nn.sigmoid(x / W) * jnp.exp(-x / theta[1])
+from fit_toy import SCALE, SPACE, T, T_0, T_GAS, TAU_H, TRUTH, W, pulse  # noqa: E402,F401
 
 
 def toy_residual(z, args):

@@ -194,3 +194,25 @@ def test_two_phase_file_plots_and_exports(tmp_path):
     assert names == sorted(["sensors", "xt", "profiles", "temperatures", "relative", "burn"])
     for p in paths:
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 5000
+
+
+def test_atomic_path_leaves_no_partial_file_and_keeps_the_old_one(tmp_path):
+    """An exception while writing (Ctrl-C included) leaves the target as it was and no temp file."""
+    from diffsph.atomic import atomic_path
+
+    target = tmp_path / "out.h5"
+    with pytest.raises(RuntimeError):
+        with atomic_path(target, ".h5") as tmp:
+            open(tmp, "w").write("half")
+            raise RuntimeError("interrupted")
+    assert list(tmp_path.iterdir()) == []
+    target.write_text("old")
+    target.chmod(0o640)
+    with pytest.raises(KeyboardInterrupt):
+        with atomic_path(target) as tmp:
+            open(tmp, "w").write("new, unfinished")
+            raise KeyboardInterrupt
+    assert target.read_text() == "old" and sorted(p.name for p in tmp_path.iterdir()) == ["out.h5"]
+    with atomic_path(target) as tmp:
+        open(tmp, "w").write("new")
+    assert target.read_text() == "new" and (target.stat().st_mode & 0o777) == 0o640

@@ -8,6 +8,7 @@ dx = 4 mm; the slow test repeats the checks there). Measured and explained in do
 import numpy as np
 import pytest
 
+from diffsph import measure
 from diffsph.api import run
 from diffsph.config import load_scene
 from diffsph.exact.shocktube import ideal_shock_tube
@@ -29,31 +30,14 @@ def _run(tag, dx):
 
 
 def sensor_changes(ref, other, t_max, window=0.25e-3):
-    """Per sensor: the largest relative change of the median pressure over windows of 0.25 ms (a
-    median is blind to a sub-window shift of a jump), with the window start; t_max per sensor."""
+    """:func:`diffsph.measure.sensor_changes` between two runs of :func:`_run`."""
     cfg, r0, _ = ref
-    _, r1, _ = other
-    t = r0["t"]
-    out = {}
-    for k, name in enumerate(cfg["sensors"]["names"]):
-        worst, at = 0.0, None
-        for a in np.arange(0.0, t_max[name] - window + 1e-12, window):
-            s = (t >= a) & (t < a + window)
-            if not s.any():
-                continue
-            p0, p1 = np.median(r0["p_sensors"][s, k]), np.median(r1["p_sensors"][s, k])
-            if abs(p1 - p0) / p0 > worst:
-                worst, at = abs(p1 - p0) / p0, a
-        out[name] = (worst, at)
-    return out
+    return measure.sensor_changes(r0["t"], r0["p_sensors"], other[1]["p_sensors"], cfg["sensors"]["names"], t_max,
+                                  window)
 
 
 def reflected_arrivals(cfg, t_ref):
-    """When the shock reflected at the end wall reaches each sensor (ideal reflected-shock speed)."""
-    L, R = cfg["left"], cfg["right"]
-    st = ideal_shock_tube(L["p"], L["rho"], R["p"], R["rho"], cfg["gas"]["gamma"], cfg["gas"]["R"])
-    x8 = cfg["domain"]["x_max"]
-    return {n: t_ref + (x8 - x) / st.W_r for n, x in zip(cfg["sensors"]["names"], cfg["sensors"]["positions"])}
+    return measure.reflected_arrivals(cfg, t_ref)
 
 
 def _check_cloud_sensors(dx):

@@ -74,7 +74,12 @@ def _human(rep) -> list:
         e = rep["stderr"].get(n)
         es = "n/a" if e is None else f"{e:.3g}"
         rel = "" if e is None or v == 0 else f" ({abs(e / v):.1%})"
-        lines.append(f"  {n:>10s} = {v:.6g} +- {es}{rel}")
+        pr = (rep.get("profile") or {}).get(n)
+        pl = ""
+        if pr:
+            f = lambda q: "open" if q is None else f"{q:.5g}"  # noqa: E731
+            pl = f"   profile-likelihood 1-sigma interval [{f(pr['lower'])}, {f(pr['upper'])}]"
+        lines.append(f"  {n:>10s} = {v:.6g} +- {es}{rel}{pl}")
     names, corr = rep["names"], rep.get("correlation")
     if corr is not None and len(names) > 1:
         lines.append("  correlation: " + "; ".join(f"{names[i]}/{names[j]} {corr[i][j]:+.3f}"

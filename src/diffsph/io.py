@@ -20,13 +20,12 @@ from __future__ import annotations
 import datetime as _dt
 import json
 import math
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from .errors import DiffsphError
+from .atomic import atomic_path
 
 FORMAT = "diffsph-run"
 FORMAT_VERSION = 1
@@ -218,28 +217,12 @@ def write_result(path, result) -> Path:
         raise DiffsphError(f"cannot write {path}: directory {d} does not exist")
     if path.is_dir():
         raise DiffsphError(f"cannot write {path}: it is a directory")
-    fd, tmp = tempfile.mkstemp(dir=d, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
     try:
-        with h5py.File(tmp, "w") as f:
+        with atomic_path(path, ".tmp") as tmp, h5py.File(tmp, "w") as f:
             _write(f, result)
-        os.chmod(tmp, 0o666 & ~_umask())
-        os.replace(tmp, path)
-    except BaseException as e:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        if isinstance(e, OSError):
-            raise DiffsphError(f"cannot write {path}: {e}") from None
-        raise
+    except OSError as e:
+        raise DiffsphError(f"cannot write {path}: {e}") from None
     return path
-
-
-def _umask() -> int:
-    m = os.umask(0)
-    os.umask(m)
-    return m
 
 
 # --------------------------------------------------------------------------------------------- read

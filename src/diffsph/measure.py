@@ -71,3 +71,36 @@ def tube_summary(t, p_s, T_s, names, positions, cfg):
         out["T5_K"] = plateau(t, T_s[:, idx["S7"]], t7, t7 + 0.6e-3)
     out["arrivals_s"] = {n: ta[n] for n in need}
     return out
+
+
+def sensor_changes(t, p_ref, p_other, names, t_max, window=0.25e-3):
+    """Per sensor, the largest relative change of the *median* pressure over windows of ``window``
+    seconds between two runs on the same record clock ``t`` (a median is blind to a sub-window shift
+    of a jump), up to ``t_max[name]``.
+
+    ``p_ref``, ``p_other``: (n_records, n_sensors) [Pa]. Returns ``{name: (change, window_start_s)}``.
+    """
+    t = np.asarray(t)
+    out = {}
+    for k, name in enumerate(names):
+        worst, at = 0.0, None
+        for a in np.arange(0.0, t_max[name] - window + 1e-12, window):
+            s = (t >= a) & (t < a + window)
+            if not s.any():
+                continue
+            p0, p1 = np.median(p_ref[s, k]), np.median(p_other[s, k])
+            if abs(p1 - p0) / p0 > worst:
+                worst, at = float(abs(p1 - p0) / p0), float(a)
+        out[name] = (worst, at)
+    return out
+
+
+def reflected_arrivals(cfg, t_reflection):
+    """When the shock reflected at the end wall reaches each sensor, at the ideal reflected-shock
+    speed W_r of the config's Table 2 states: ``{name: t [s]}``."""
+    from .exact.shocktube import ideal_shock_tube
+
+    L, R = cfg["left"], cfg["right"]
+    st = ideal_shock_tube(L["p"], L["rho"], R["p"], R["rho"], cfg["gas"]["gamma"], cfg["gas"]["R"])
+    x8 = cfg["domain"]["x_max"]
+    return {n: t_reflection + (x8 - x) / st.W_r for n, x in zip(cfg["sensors"]["names"], cfg["sensors"]["positions"])}

@@ -35,12 +35,12 @@ from __future__ import annotations
 import math
 import os
 import re
-import tempfile
 from typing import NamedTuple, Optional
 
 import numpy as np
 
 from ..errors import DiffsphError
+from ..atomic import atomic_path
 
 __all__ = [
     "CurveError",
@@ -431,24 +431,7 @@ def write_curve_csv(path, t, y, sigma=None) -> None:
 
     cols = ["time_s", "intensity"] + (["sigma"] if sigma is not None else [])
     data = np.column_stack([a for a in (t, y, sigma) if a is not None])
-    directory = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".csv", dir=directory)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
-            fh.write(",".join(cols) + "\n")
-            for row in data:
-                fh.write(",".join(repr(float(v)) for v in row) + "\n")
-            fh.flush()
-            os.fsync(fh.fileno())
-        try:  # mkstemp creates 0600; keep an existing file's mode, else 0644
-            mode = os.stat(path).st_mode & 0o777
-        except OSError:
-            mode = 0o644
-        os.chmod(tmp, mode)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
+    with atomic_path(path, ".csv") as tmp, open(tmp, "w", encoding="utf-8", newline="\n") as fh:
+        fh.write(",".join(cols) + "\n")
+        for row in data:
+            fh.write(",".join(repr(float(v)) for v in row) + "\n")

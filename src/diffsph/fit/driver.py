@@ -28,9 +28,7 @@ from __future__ import annotations
 import datetime as _dt
 import json
 import math
-import os
 import sys
-import tempfile
 import time
 from pathlib import Path
 from typing import Optional
@@ -44,6 +42,7 @@ from .experiment import Experiment, burn_params
 from .loss import scaled_fit, weights_from_sigma
 from .optimize import CONVERGED_REASONS, minimize
 from .transforms import dtheta_dz, from_unconstrained
+from ..atomic import atomic_path
 
 __all__ = ["Problem", "FitOutcome", "run_fit", "write_fit_file", "read_fit_file", "FIT_FORMAT", "EXIT"]
 
@@ -396,7 +395,21 @@ def run_fit(fc, *, out=None, resume=None, progress: bool = False, callback=None,
                                   kind=fc.uncertainty["kind"])
         except KeyboardInterrupt:
             status, unc = "interrupted", None
-    report = _report(fc, prob, res, final_stage, unc, stage_reports, status, time.perf_counter() - t_start)
+    wall_fit = time.perf_counter() - t_start
+    prof = None
+    if status == "ok" and unc is not None and fc.uncertainty["profile"]:
+        from .profile import profile_intervals
+
+        try:
+            prof = profile_intervals(prob.residual_fn(final_stage), res.z, float(res.loss), unc.cov_z, space=space,
+                                     args=prob.data(final_stage), delta=0.5 * float(unc.s2),
+                                     jac="fd" if final_stage == "coupled" else "fwd")
+        except KeyboardInterrupt:
+            prof = None
+    report = _report(fc, prob, res, final_stage, unc, stage_reports, status, wall_fit)
+    if prof is not None:
+        _add_profile(report, prof)
+        report["profile_wall_s"] = time.perf_counter() - t_start - wall_fit
     if fc.mode == "frozen+coupled" and status == "ok" and "coupled" in stage_results:
         report["frozen_vs_coupled"] = _compare_modes(prob, stage_results)
     write(status, None, None, final_report=report, unc=unc)
@@ -473,6 +486,16 @@ def _report(fc, prob, res, stage, unc, stage_reports, status, wall) -> dict:
     return rep
 
 
+def _add_profile(report, prof) -> None:
+    """Profile-likelihood intervals into the report (``profile``, ``stderr_profile``, issues)."""
+    from .profile import profile_issues
+
+    report["profile"] = {n: {k: v for k, v in d.items() if k != "points"} | {"points": [list(q) for q in d["points"]]}
+                         for n, d in prof.items()}
+    report["stderr_profile"] = {n: d["half_width"] for n, d in prof.items()}
+    report.setdefault("issues", []).extend(profile_issues(prof, report["stderr"]))
+
+
 def _compare_modes(prob, stage_results) -> dict:
     """Frozen vs coupled at the final (coupled) parameters and between the two optima."""
     rc, rf = stage_results["coupled"], stage_results["frozen"]
@@ -502,29 +525,8 @@ def _atomic_h5(path, fill) -> None:
 
     path = Path(path)
     d = path.parent if str(path.parent) else Path(".")
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".h5", dir=d)
-    os.close(fd)
-    try:
-        with h5py.File(tmp, "w") as f:
-            fill(f)
-        try:
-            mode = os.stat(path).st_mode & 0o777
-        except OSError:
-            mode = 0o666 & ~_umask()
-        os.chmod(tmp, mode)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
-
-
-def _umask() -> int:
-    m = os.umask(0)
-    os.umask(m)
-    return m
+    with atomic_path(path, ".h5") as tmp, h5py.File(tmp, "w") as f:
+        fill(f)
 
 
 def _jsonable(obj):

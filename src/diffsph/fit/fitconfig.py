@@ -44,6 +44,7 @@ Layout (every key but the experiments' ``name``/``scene``/``curve`` has a defaul
 
     [uncertainty]
     kind = "fisher"              # fisher | sandwich
+    profile = false              # also profile-likelihood intervals (non-linear models)
 
     [[experiment]]
     name = "exp6"
@@ -138,6 +139,8 @@ FIT_SCHEMA: dict[str, dict[str, Key]] = {
     "polish": _opt_keys(4, 1e-6, 1e-8),
     "uncertainty": {
         "kind": Key("str", "fisher", "covariance estimate", choices=("fisher", "sandwich")),
+        "profile": Key("bool", False, "also profile-likelihood intervals (diffsph.fit.profile; costs ~10-20 "
+                                      "inner fits per parameter)"),
     },
 }
 

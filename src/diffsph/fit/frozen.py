@@ -43,7 +43,6 @@ import hashlib
 import json
 import math
 import os
-import tempfile
 from functools import partial
 from pathlib import Path
 from typing import NamedTuple, Optional
@@ -54,6 +53,7 @@ import numpy as np
 
 from .. import integrator
 from ..errors import ConfigError, SimulationError
+from ..atomic import atomic_path
 
 __all__ = [
     "InertHistory",
@@ -230,17 +230,8 @@ def _cache_key(cfg, n_sub, chunk, t_end) -> str:
 
 def _save_npz(path: Path, arrays: dict) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".npz", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            np.savez(fh, **arrays)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
+    with atomic_path(path, ".npz") as tmp, open(tmp, "wb") as fh:
+        np.savez(fh, **arrays)
 
 
 def run_inert_history(setup, cfg, *, t_end: Optional[float] = None, history_dt: float = 5e-6,

@@ -108,7 +108,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-import tempfile
 import weakref
 from typing import Any, Callable, NamedTuple, Optional
 
@@ -119,6 +118,7 @@ import optax
 
 from .loss import scaled_fit, weights_from_sigma
 from .transforms import ParamSpace, from_unconstrained
+from ..atomic import atomic_path
 
 __all__ = [
     "METHODS",
@@ -900,20 +900,8 @@ def save_checkpoint(path, result: FitResult) -> None:
         forward_evals=result.forward_evals, method=np.str_(result.method))
     for k, v in (result.state or {}).items():
         payload[f"state__{k}"] = np.asarray(v, dtype=np.float64)
-    directory = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".npz", dir=directory)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            np.savez(fh, **payload)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
+    with atomic_path(path, ".npz") as tmp, open(tmp, "wb") as fh:
+        np.savez(fh, **payload)
 
 
 def load_checkpoint(path) -> dict:

@@ -1,0 +1,175 @@
+r"""Profile-likelihood intervals: how well a parameter is known when the linearisation is not enough.
+
+The Gauss--Newton errors of :mod:`diffsph.fit.uncertainty` assume the residual is linear in the
+parameters over their uncertainty. The coupled burn model is not: a particle temperature that
+creeps up to T_ign makes the ignition time, and with it the curve, depend very non-linearly on T_ign,
+and K (or c2) and T_ign trade off along a curved valley of the loss. On the shipped K&V twin
+(docs/fitting.md) the Gauss--Newton error of K is 3 % (finite-difference Jacobian) or 5 % (exact
+forward-mode Jacobian), while the loss itself stays within one unit of chi^2 of its minimum over
+K = 1.7e5 ... 2.8e5 s/m^2, i.e. +-25 %. The profile likelihood measures that on the loss itself.
+
+For parameter i the profile is
+
+.. math:: L_p(\theta_i) = \min_{\theta_{j \ne i}} L(\theta), \qquad
+          L = \tfrac12 \sum_k r_k^2 ,
+
+and the 1-sigma profile interval is where :math:`L_p - L_{min} = \Delta = s^2/2` (``s^2 = 1`` when
+the curves carry sigma, so :math:`\Delta\chi^2 = 1`; otherwise the residual variance of the fit, as
+in the Fisher errors). For a linear model it equals theta_i +- stderr exactly; Venzon & Moolgavkar
+(1988) and Raue et al. (2009, Bioinformatics 25, 1923) for its use with non-linear ODE models.
+
+Algorithm (all in the fit's unconstrained coordinates z, so bounds are respected): on each side of
+the optimum, step out from one Gauss--Newton error ``stderr_z``, re-optimising the other parameters at
+every point with LM (warm-started along the Gauss--Newton valley direction
+``cov_z[:, i] / cov_z[i, i]``), expand (x up to 4 per step, at most ``max_expand`` times) until
+``L_p - L_min > Delta``, then refine the crossing by interpolation in ``sqrt(L_p - L_min)`` (linear
+in the step for a quadratic profile) ``refine`` times. A side that does not reach ``Delta`` reports
+``None`` (the parameter is not bounded on that side within the search: flag it).
+
+Cost: per parameter and side ``1 + max_expand + refine`` profile points at most, each an inner LM of
+a few iterations over the other p - 1 parameters -- opt-in for coupled fits
+(``[uncertainty] profile = true``; ~5 min for a 2-parameter coupled fit at dx = 8 mm).
+"""
+from __future__ import annotations
+
+import math
+from typing import Callable, Optional
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .optimize import minimize
+from .transforms import ParamSpace, from_unconstrained
+
+__all__ = ["profile_intervals", "fd_jacobian"]
+
+
+def fd_jacobian(fun: Callable, rel_step: float = 1e-3, abs_step: float = 1e-3):
+    """Jitted central-difference Jacobian ``(z, args) -> (m, n)`` of ``fun(z, args) -> (r, aux)``; the
+    2n perturbed evaluations run as one ``vmap`` batch. Step ``max(rel_step |z_j|, abs_step)`` in z."""
+
+    def J(z, args):
+        n = z.shape[0]
+        h = jnp.maximum(rel_step * jnp.abs(z), abs_step)
+        E = jnp.eye(n, dtype=z.dtype) * h[:, None]
+        Z = jnp.concatenate([z[None, :] + E, z[None, :] - E])
+        R = jax.vmap(lambda zz: fun(zz, args)[0])(Z)
+        return ((R[:n] - R[n:]) / (2.0 * h[:, None])).T
+
+    return jax.jit(J)
+
+
+def _insert(z_rest, i, zi):
+    return jnp.concatenate([z_rest[:i], jnp.reshape(zi, (1,)), z_rest[i:]])
+
+
+def profile_intervals(residual_fn: Callable, z_opt, loss_opt: float, cov_z, *, space: ParamSpace,
+                      args=None, delta: float = 0.5, which=None, jac: str = "fd",
+                      inner_iter: int = 8, max_expand: int = 6, refine: int = 3,
+                      progress: Optional[Callable] = None) -> dict:
+    """Profile-likelihood interval of each parameter (see the module docstring).
+
+    Parameters
+    ----------
+    residual_fn : ``(z, args) -> (r, aux)`` (the fit's residual, jax-traceable).
+    z_opt, loss_opt : the optimum in z and ``0.5 |r|^2`` there.
+    cov_z : (p, p) Gauss--Newton covariance in z (step scale and warm-start direction).
+    delta : ``L_p - L_min`` that defines the interval (0.5 s^2 for one sigma).
+    which : indices of the parameters to profile (default all).
+    jac : inner-LM Jacobian, ``"fd"`` (vmapped central differences, for coupled runs) or ``"fwd"``.
+
+    Returns ``{name: dict(lower, upper (theta units or None), half_width, points=[(theta_i, dL)],
+    evals)}``.
+    """
+    z_opt = np.asarray(z_opt, float)
+    cov_z = np.asarray(cov_z, float)
+    p = z_opt.shape[0]
+    names = space.names
+    which = range(p) if which is None else which
+
+    def L_of(z):
+        r = residual_fn(jnp.asarray(z), args)[0]
+        return 0.5 * float(jnp.sum(r * r))
+
+    L_eval = jax.jit(lambda z, a: 0.5 * jnp.sum(residual_fn(z, a)[0] ** 2))
+    out = {}
+    for i in which:
+        evals = [0]
+        if p > 1:
+            def sub(z_rest, a, i=i):
+                return residual_fn(_insert(z_rest, i, a[1]), a[0])
+
+            sub_jac = fd_jacobian(sub) if jac == "fd" else "fwd"
+
+        def point(zi, i=i):
+            """(L_p(zi) - L_min, full z at the inner optimum)."""
+            if p == 1:
+                z = np.array([zi])
+                evals[0] += 1
+                return float(L_eval(jnp.asarray(z), args)) - loss_opt, z
+            s = zi - z_opt[i]
+            rest = [j for j in range(p) if j != i]
+            z0 = z_opt[rest] + cov_z[rest, i] / cov_z[i, i] * s if cov_z[i, i] > 0 else z_opt[rest]
+            res = minimize("lm", sub, jnp.asarray(z0), max_iter=inner_iter, tol=1e-6, gtol=1e-10,
+                           jac=sub_jac, has_aux=True, args=(args, jnp.asarray(zi, float)))
+            evals[0] += int(res.forward_evals)
+            return float(res.loss) - loss_opt, np.insert(np.asarray(res.z, float), i, zi)
+
+        sd = math.sqrt(cov_z[i, i]) if np.isfinite(cov_z[i, i]) and cov_z[i, i] > 0 else 0.1
+        pts, ends = [], {}
+        for side in (-1.0, 1.0):
+            lo_s, lo_d = 0.0, 0.0  # inside: dL < delta
+            s, hi = sd, None
+            for _ in range(1 + max_expand):
+                d, z = point(z_opt[i] + side * s)
+                pts.append((float(from_unconstrained(space, jnp.asarray(z))[i]), d))
+                if progress is not None:
+                    progress(names[i], pts[-1])
+                if d >= delta:
+                    hi = (s, d)
+                    break
+                lo_s, lo_d = s, max(d, 0.0)
+                s *= min(4.0, max(1.5, 1.2 * math.sqrt(delta / max(d, 1e-3 * delta))))
+            if hi is None:
+                ends[side] = None
+                continue
+            for _ in range(refine):
+                a, b = math.sqrt(lo_d), math.sqrt(hi[1])
+                s = lo_s + (hi[0] - lo_s) * (math.sqrt(delta) - a) / max(b - a, 1e-300)
+                d, z = point(z_opt[i] + side * s)
+                pts.append((float(from_unconstrained(space, jnp.asarray(z))[i]), d))
+                if d >= delta:
+                    hi = (s, d)
+                else:
+                    lo_s, lo_d = s, max(d, 0.0)
+            a, b = math.sqrt(lo_d), math.sqrt(hi[1])
+            s = lo_s + (hi[0] - lo_s) * (math.sqrt(delta) - a) / max(b - a, 1e-300)
+            zc = z_opt.copy()
+            zc[i] += side * s
+            ends[side] = float(from_unconstrained(space, jnp.asarray(zc))[i])
+        theta_i = float(from_unconstrained(space, jnp.asarray(z_opt))[i])
+        lo, up = ends[-1.0], ends[1.0]
+        out[names[i]] = dict(lower=lo, upper=up, value=theta_i,
+                             half_width=(0.5 * (up - lo) if lo is not None and up is not None else None),
+                             points=sorted(pts), evals=evals[0], delta=delta)
+    return out
+
+
+def profile_issues(prof: dict, stderr: dict, factor: float = 2.0) -> list:
+    """Messages where the profile interval is open or much wider than the Gauss--Newton error."""
+    msgs = []
+    for n, pr in prof.items():
+        if pr["lower"] is None or pr["upper"] is None:
+            side = "below" if pr["lower"] is None else "above"
+            msgs.append(dict(kind="profile_open", params=[n],
+                             message=f"{n}: the profile likelihood does not rise by {pr['delta']:.3g} {side} the "
+                                     f"optimum within the search: {n} is not bounded by the data on that side"))
+            continue
+        se = stderr.get(n)
+        if se and pr["half_width"] > factor * se:
+            msgs.append(dict(kind="nonlinear", params=[n],
+                             message=f"{n}: the profile-likelihood interval [{pr['lower']:.4g}, {pr['upper']:.4g}] is "
+                                     f"{pr['half_width'] / se:.1f}x wider than +-1 Gauss-Newton error ({se:.3g}): "
+                                     f"the model is non-linear over the uncertainty; quote the profile interval"))
+    return msgs

@@ -1,0 +1,101 @@
+"""Profile-likelihood intervals (diffsph.fit.profile): exact for linear models, honest for curved ones."""
+from __future__ import annotations
+
+import math
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from diffsph.fit.optimize import minimize
+from diffsph.fit.profile import profile_intervals, profile_issues
+from diffsph.fit.transforms import ParamSpace, ParamSpec
+from diffsph.fit.uncertainty import fit_uncertainty
+
+pytestmark = pytest.mark.usefixtures("x64")
+
+X = np.linspace(0.0, 1.0, 40)
+
+
+def _fit(space, residual, data):
+    res = minimize("lm", residual, _z0(space), max_iter=100,
+                   tol=1e-12, gtol=1e-14, has_aux=True, args=data, space=space)
+    unc = fit_uncertainty(res, residual, sigma_known=True, space=space, n_linear=0, has_aux=True, args=data)
+    return res, unc
+
+
+def _z0(space):
+    from diffsph.fit.transforms import to_unconstrained
+
+    return to_unconstrained(space, np.asarray(space.theta0, float))
+
+
+def test_profile_interval_of_a_linear_model_equals_the_gauss_newton_error():
+    """r = (a + b x - y)/sigma: the profile of each parameter is exactly quadratic, so the
+    Delta chi^2 = 1 interval is theta +- stderr (to the refinement tolerance)."""
+    rng = np.random.default_rng(3)
+    sigma = 0.05
+    y = 0.3 + 1.7 * X + sigma * rng.standard_normal(X.size)
+    # wide bounds: the transform is nearly linear near the optimum, so L is quadratic in z too
+    space = ParamSpace([ParamSpec("a", 0.0, -1e3, 1e3), ParamSpec("b", 1.0, -1e3, 1e3)])
+
+    def residual(z, data):
+        from diffsph.fit.transforms import from_unconstrained
+
+        th = from_unconstrained(space, z)
+        return (th[0] + th[1] * X - data) / sigma, {}
+
+    res, unc = _fit(space, residual, jnp.asarray(y))
+    prof = profile_intervals(residual, res.z, float(res.loss), unc.cov_z, space=space, args=jnp.asarray(y),
+                             delta=0.5, jac="fwd")
+    for k, n in enumerate(space.names):
+        pr = prof[n]
+        assert pr["half_width"] == pytest.approx(unc.stderr[k], rel=2e-3)
+        assert 0.5 * (pr["lower"] + pr["upper"]) == pytest.approx(float(res.theta[k]), abs=2e-3 * unc.stderr[k])
+    assert profile_issues(prof, dict(zip(space.names, unc.stderr))) == []
+
+
+def test_profile_interval_of_a_curved_model_matches_the_analytic_likelihood_ratio():
+    """Data y_i = c + noise with the model c = exp(t) (t free, one parameter): L(t) = (exp(t) - ybar)^2 m / 2 sigma^2,
+    so the interval in t is log(ybar -+ sigma/sqrt(m)) -- asymmetric; the profile finds both ends."""
+    rng = np.random.default_rng(5)
+    sigma, c = 0.5, 1.0
+    y = c + sigma * rng.standard_normal(X.size)
+    ybar, m = float(np.mean(y)), X.size
+    space = ParamSpace([ParamSpec("t", 0.5, -1e3, 1e3)])
+
+    def residual(z, data):
+        from diffsph.fit.transforms import from_unconstrained
+
+        t = from_unconstrained(space, z)[0]
+        return (jnp.exp(t) - data) / sigma, {}
+
+    res, unc = _fit(space, residual, jnp.asarray(y))
+    prof = profile_intervals(residual, res.z, float(res.loss), unc.cov_z, space=space, args=jnp.asarray(y),
+                             delta=0.5, refine=6)
+    pr = prof["t"]
+    se = sigma / math.sqrt(m)
+    assert pr["lower"] == pytest.approx(math.log(ybar - se), abs=1e-4)
+    assert pr["upper"] == pytest.approx(math.log(ybar + se), abs=1e-4)
+    # the asymmetry is real: the lower side is longer than the upper one
+    assert (float(res.theta[0]) - pr["lower"]) > (pr["upper"] - float(res.theta[0]))
+
+
+def test_profile_flags_a_parameter_the_data_do_not_bound():
+    """A parameter that only enters through a saturating function (tanh(t) with t >> 1) is unbounded above."""
+    sigma = 0.1
+    y = np.ones_like(X) * 0.99995
+    space = ParamSpace([ParamSpec("t", 2.0, -1e3, 1e3)])
+
+    def residual(z, data):
+        from diffsph.fit.transforms import from_unconstrained
+
+        t = from_unconstrained(space, z)[0]
+        return (jnp.tanh(t) - data) / sigma, {}
+
+    res, unc = _fit(space, residual, jnp.asarray(y))
+    prof = profile_intervals(residual, res.z, float(res.loss), unc.cov_z, space=space, args=jnp.asarray(y),
+                             delta=0.5, max_expand=4)
+    assert prof["t"]["upper"] is None
+    kinds = {i["kind"] for i in profile_issues(prof, {"t": float(unc.stderr[0])})}
+    assert "profile_open" in kinds
