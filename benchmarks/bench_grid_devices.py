@@ -1,7 +1,7 @@
 #!/usr/bin/env python
 """Grid throughput over JAX devices: a vmapped batch of burn-parameter evaluations, sharded.
 
-Two grids (``--sources``):
+Three grids (``--sources``):
 
 ``fit-frozen``  the fitting issue's loss landscape, ``diffsph.fit.grid.evaluate_grid(mode="frozen")`` on
                 ``fitting/exp6.toml`` (c2 on a log axis x T_ign, 1024 points in batches of 256): every
@@ -10,6 +10,10 @@ Two grids (``--sources``):
                 ``points_per_s`` (points after the first batch / time after the first batch, so compile
                 is excluded), median over the timed calls; the inert history (``prepare_s``) is computed
                 once (disk cache) and not counted.
+``fit-coupled`` the same loss in ``coupled`` mode (two batches of ``--coupled-batch`` = 8 points, c2 x T_ign, at
+                ``--coupled-dx`` = 16 mm): every point is the reactive SPH run of the burn window; the
+                grid a user runs when the frozen model is not good enough. Throughput = the grid's own
+                ``points_per_s`` (the second batch; the first one compiles); one warm-up call, one timed.
 ``simulate``    a batch of ``BurnParams`` (K on a log grid x T_ign, the other four at their defaults)
                 through a short ``integrator.simulate`` of ``exp6_inert`` with the O&H burn model and
                 smooth ignition (dx = 2 cm, S fixed steps; each evaluation returns the final mean particle
@@ -150,17 +154,57 @@ def child_fit_frozen(points, batch, repeats):
                 finite=bool(np.all(np.isfinite(L))), best=res.best())
 
 
+def child_fit_coupled(points, batch, repeats, dx):
+    """The fitting issue's coupled-mode loss grid (fitting/exp6.toml at dx: every point is the reactive
+    SPH run of the burn window from the stored inert state), through the same evaluate_grid."""
+    import jax
+    import numpy as np
+
+    from diffsph.fit.driver import Problem
+    from diffsph.fit.fitconfig import load_fit_config
+    from diffsph.fit.grid import GridAxis, evaluate_grid
+
+    devices = jax.devices()
+    t0 = time.perf_counter()
+    fc = load_fit_config(os.path.join(C.ROOT, "fitting", "exp6.toml"), [f'fit.overrides=["numerics.dx={dx!r}"]'])
+    problem = Problem(fc).prepare()
+    prep = time.perf_counter() - t0
+    nT = 2
+    axes = [GridAxis("c2", 5e-6, 5e-5, max(1, points // nT), True), GridAxis("T_ign", 720.0, 740.0, nT)]
+    # grid order is c2-major: the two batches are c2[:n/2] x T and c2[n/2:] x T
+    rates, walls, cpus = [], [], []
+    res = None
+    for i in range(repeats + 1):  # the first call warms XLA's caches (every evaluate_grid call re-jits)
+        c0 = time.process_time()
+        res = evaluate_grid(problem, axes, mode="coupled", batch_size=batch, keep_curves=False)
+        cpu = time.process_time() - c0
+        if i == 0 and repeats > 0:
+            continue
+        sm = res.summary()  # points_per_s: the batches after the first (compiling) one
+        walls.append(res.wall_s)
+        rates.append(sm["points_per_s"])
+        cpus.append(cpu / res.wall_s)
+    L = np.asarray(res.loss)
+    return dict(source="fit-coupled", grid_source="diffsph.fit.grid.evaluate_grid(mode='coupled') "
+                "via diffsph.fit.sharding.map_batches (one batch: points = batch)", devices=len(devices),
+                n_devices_used=res.n_devices, points=int(L.size), batch=res.batch_size, dx=dx, prepare_s=prep,
+                wall_s=C.median(walls), times_s=walls, evals_per_s=C.median(rates), rates=rates,
+                cpu_per_wall=C.median(cpus), finite=bool(np.all(np.isfinite(L))))
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out")
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--devices", default="1,2")
-    ap.add_argument("--sources", default=None, help="fit-frozen,simulate (quick: simulate)")
+    ap.add_argument("--sources", default=None, help="fit-frozen,fit-coupled,simulate (quick: simulate)")
     ap.add_argument("--batch", type=int, default=None, help="simulate: evaluations per call (16; quick 4)")
     ap.add_argument("--steps", type=int, default=None, help="simulate: steps per evaluation (300; quick 40)")
     ap.add_argument("--dx", type=float, default=None, help="simulate: gas spacing [m] (2e-2; quick 4e-2)")
     ap.add_argument("--points", type=int, default=1024, help="fit-frozen: grid points")
     ap.add_argument("--fit-batch", type=int, default=256, help="fit-frozen: points per compiled batch")
+    ap.add_argument("--coupled-batch", type=int, default=8, help="fit-coupled: points per batch (two batches)")
+    ap.add_argument("--coupled-dx", type=float, default=16e-3, help="fit-coupled: the fit's resolution [m]")
     ap.add_argument("--repeats", type=int, default=None, help="timed calls after the warm-up (3; quick 1)")
     ap.add_argument("--timeout", type=float, default=1800.0)
     ap.add_argument("--child", default=None, help=argparse.SUPPRESS)
@@ -172,6 +216,8 @@ def main(argv=None):
     if a.child:
         if a.child == "simulate":
             row = child_simulate(batch, steps, dx, reps)
+        elif a.child == "fit-coupled":
+            row = child_fit_coupled(2 * a.coupled_batch, a.coupled_batch, min(reps, 1), a.coupled_dx)
         else:
             row = child_fit_frozen(a.points, a.fit_batch, reps)
         row["xla_flags"] = os.environ.get("XLA_FLAGS", "")
@@ -179,7 +225,7 @@ def main(argv=None):
         return 0
     if not a.out:
         ap.error("--out is required")
-    sources = (a.sources or ("simulate" if a.quick else "fit-frozen,simulate")).split(",")
+    sources = (a.sources or ("simulate" if a.quick else "fit-frozen,fit-coupled,simulate")).split(",")
     out = C.header(a.quick)
     out.update(benchmark="grid_devices", definitions=__doc__, batch=batch, steps=steps, dx=dx, repeats=reps,
                fit_points=a.points, fit_batch=a.fit_batch, sources=sources, rows=[], speedup={})
@@ -191,7 +237,8 @@ def main(argv=None):
             la = C.loadavg()
             rc, so, se, sec = C.run_python([here, "--child", src, "--batch", str(batch), "--steps", str(steps),
                                             "--dx", repr(dx), "--points", str(a.points), "--fit-batch",
-                                            str(a.fit_batch), "--repeats", str(reps)],
+                                            str(a.fit_batch), "--repeats", str(reps),
+                                            "--coupled-batch", str(a.coupled_batch), "--coupled-dx", repr(a.coupled_dx)],
                                            env_extra={"XLA_FLAGS": flags, "JAX_PLATFORMS": "cpu"}, timeout=a.timeout)
             row = dict(id=f"grid-{src}-d{d}", source=src, requested_devices=d, subprocess_s=sec, loadavg_before=la,
                        loadavg_after=C.loadavg())

@@ -123,10 +123,10 @@ def _within(rep, name, true, k=2.0):
     return out
 
 
-def part_twin_oh(overrides=()):
+def part_twin_oh(overrides=(), profile=True):
     import numpy as np
 
-    out, rep = _fit("exp6.toml", list(overrides) + ["uncertainty.profile=true"])
+    out, rep = _fit("exp6.toml", list(overrides) + (["uncertainty.profile=true"] if profile else []))
     tr = _truth("exp6")["true_parameters"]
     e = out.problem.experiments[0]
     Tc = e.cloud_temperature(np.asarray([tr["c2"], tr["T_ign"]]), out.problem.names)
@@ -148,7 +148,8 @@ def part_twin_oh(overrides=()):
 
 def part_twin_oh_coupled():
     """exp6.toml in coupled mode from the start point (no frozen stage; Jacobians by vmapped differences)."""
-    return part_twin_oh(['fit.mode="coupled"', 'optimizer.jac="fd"', "optimizer.tol=1e-6", "optimizer.gtol=1e-8"])
+    return part_twin_oh(['fit.mode="coupled"', 'optimizer.jac="fd"', "optimizer.tol=1e-6", "optimizer.gtol=1e-8"],
+                        profile=False)
 
 
 def part_twin_kv(overrides=("uncertainty.profile=true",)):
@@ -261,6 +262,10 @@ def main(argv=None):
             out[name] = PARTS[name]()
             out[name]["seconds"] = time.perf_counter() - t0
             out[name]["loadavg"] = C.loadavg()
+            # parts merge into one file over several invocations: each carries its own provenance
+            out[name]["measured"] = dict(date=out["date"], command=out["command"],
+                                         diffsph_git=out["versions"].get("diffsph_git"),
+                                         simulator_source_hash=out["simulator_source_hash"])
         except Exception as e:  # noqa: BLE001
             out[name] = dict(status="failed", error=f"{type(e).__name__}: {e}")
         C.write_json(out, a.out)

@@ -453,7 +453,7 @@ def _fit_rows(d):
     """Pareto rows (id, twin, stage, wall, params, rel errors) from the fitting issue's fit_acceptance.json."""
     rows = []
     for key, e in sorted(d.items()):
-        if not key.startswith("twin_") or not isinstance(e, dict) or "report" not in e:
+        if not (key.startswith("twin_") or key == "joint") or not isinstance(e, dict) or "report" not in e:
             continue
         rep = e["report"]
         names = rep.get("names") or list(rep.get("params", {}))
@@ -476,7 +476,7 @@ def _fit_rows(d):
                              wall_s=wall, params=params, truth=truth, rel_err=err,
                              max_rel_err=max(err.values()) if err else None, forward_evals=src.get("forward_evals"),
                              iterations=src.get("iterations"), reason=src.get("reason"), inert_s=inert,
-                             inert_cached=cached, mode=rep.get("mode")))
+                             inert_cached=cached, mode=rep.get("mode"), measured=(e.get("measured") or {}).get("date")))
     return rows
 
 
@@ -497,31 +497,55 @@ def section_fit(resdir, repo_results, fit_costs):
                   f"{d.get('date', '?')} (load average before {d.get('loadavg_before')}), **not** by this command: "
                   "`run.py` reads it as it is (twin-data fits take minutes each). Twin data: synthetic curves "
                   "made by the model itself from known parameters (`fitting/data/*_synthetic.json`). Error = "
-                  "|fitted − true| / true per parameter; wall = the fit's own wall time (stage wall for the frozen "
-                  "stage, the whole fit for frozen + coupled polish). The inert history that frozen mode needs "
-                  "was read from the disk cache (`inert s` = its run time, 0 when cached).")
+                  "|fitted − true| / true per parameter; wall = optimisation time (the frozen stage's, the frozen "
+                  "plus the coupled stage's for frozen + coupled polish; no inert run, no profile-likelihood "
+                  "intervals). `inert s` = the inert history's run time (0 when read from the disk cache). "
+                  "The file's parts come from several invocations: `measured` gives each one's date.")
         md.append("")
         rows = _fit_rows(d)
         if rows:
             md.append(table(["id", "twin", "stage", "wall s", "inert s", "iterations", "forward evals", "stop",
-                             "fitted", "true", "max rel err"],
+                             "fitted", "true", "max rel err", "measured"],
                             [[anchor(r["id"]), r["twin"], r["stage"], f3(r["wall_s"]), f3(r["inert_s"]),
                               r["iterations"], r["forward_evals"], r["reason"],
                               ", ".join(f"{k} = {f3(v, '.4g')}" for k, v in r["params"].items()),
                               ", ".join(f"{k} = {f3(v, '.4g')}" for k, v in r["truth"].items()),
-                              pct(r["max_rel_err"])] for r in rows]))
+                              pct(r["max_rel_err"]), r.get("measured", "—")] for r in rows]))
             md.append("")
             modes = {r["mode"] for r in rows}
             if "coupled" not in modes:
                 md.append("- **coupled-only fit: pending.** The fitting outputs hold no twin fit run in `coupled` mode "
                           "from the start point, so its error–time point is not reported.")
             series = {}
-            for r in rows:
-                series.setdefault(r["twin"], []).append((r["wall_s"], r["max_rel_err"]))
+            for r in sorted(rows, key=lambda q: q["wall_s"] or 0.0):  # one curve per data set (twin_oh_coupled joins twin_oh)
+                series.setdefault(r["twin"].replace("_coupled", ""), []).append((r["wall_s"], r["max_rel_err"]))
             plot_pareto(os.path.join(resdir, "pareto_fit.png"),
                         [(k, v, dict(marker="o", lw=1.5)) for k, v in series.items()], "fit wall time [s]",
                         "max relative parameter error", "twin-data fits: parameter error against wall time")
             md += ["", "![fit Pareto](results/pareto_fit.png)", ""]
+        gr = d.get("gradients") or {}
+        if gr.get("frozen") or gr.get("coupled"):
+            md += ["Gradient of the fit loss by AD against central differences (exp6.toml at its start point, same file, "
+                   "part `gradients`): relative difference at each relative FD step.", ""]
+            first = next(v for v in (gr.get("frozen"), gr.get("coupled")) if v)
+            steps = [r["rel_step"] for r in next(iter(first["fd"].values()))["rows"]]
+            trs = []
+            for mode in ("frozen", "coupled"):
+                m = gr.get(mode) or {}
+                for name, v in (m.get("fd") or {}).items():
+                    trs.append([anchor(f"fit-grad-{mode}-{name.replace('_', '')}"), mode, name] +
+                               [f3(r["rel_err"], ".1e") for r in v["rows"]] + [f3(v["best_rel_err"], ".1e")])
+            md += [table(["id", "mode", "parameter"] + [f"step {x:g}" for x in steps] + ["best"], trs), ""]
+        kv = (d.get("twin_kv") or {}).get("report", {}).get("profile")
+        if kv:
+            rep = d["twin_kv"]["report"]
+            md += ["Gauss–Newton errors against profile-likelihood intervals (K&V twin, same file, `twin_kv`):", "",
+                   table(["id", "parameter", "fitted", "true", "Gauss–Newton ± 1σ", "profile 1σ interval", "profile half-width / GN"],
+                         [[anchor(f"fit-profile-kv-{n.replace('_', '')}"), n, f3(rep["params"][n], ".5g"),
+                           f3(d["twin_kv"].get(n, {}).get("true"), ".5g"), f3(rep["stderr"][n], ".3g"),
+                           f"[{f3(p['lower'], '.5g')}, {f3(p['upper'], '.5g')}]",
+                           f3(p["half_width"] / rep["stderr"][n] if p.get("half_width") and rep["stderr"][n] else None)]
+                          for n, p in kv.items()]), ""]
         nm = d.get("nm") or {}
         if nm:
             md += ["Gradient fit (LM with forward-mode Jacobians) against Nelder–Mead on the same frozen-mode loss "
@@ -566,11 +590,32 @@ def _fit_costs_table(d):
             flat += [x for x in it.values() if isinstance(x, dict) and ("kind" in x or "ratio" in x)]
     for r in flat:
         rows.append([anchor(f"fitcost-{r.get('kind', '?')}-dx{r.get('dx', '?')}".replace(".", "p")), r.get("kind"),
-                     r.get("dx"), f3(r.get("run_s", r.get("time_s"))), f3(r.get("ratio")), f3(r.get("peak_rss_MiB"), ".4g"),
-                     f3(r.get("xla_temp_MiB"), ".4g")])
-    if not rows:
-        return []
-    return ["", table(["id", "kind", "dx m", "time s", "× forward", "peak RSS MiB", "XLA temp MiB"], rows), ""]
+                     r.get("dx"), r.get("steps", "—"), f3(r.get("run_s", r.get("time_s"))),
+                     f3(r.get("ratio_to_forward", r.get("ratio"))), f3(r.get("peak_rss_MiB"), ".4g"),
+                     f3(r.get("xla_temp_MiB"), ".4g"), r.get("status", "ok")])
+    out = []
+    if rows:
+        out += ["", "Derivatives of the coupled residual (exp6, O&H {c2, T_ign}, the burn window from the stored inert "
+                "state; definitions in `fit_bench.py`'s docstring): `jvp` / `jacfwd` = the whole (m × 2) Jacobian by "
+                "forward mode, `fd` = central differences in one vmapped batch (not a derivative through the "
+                "simulation), `rev-*` = the gradient of the loss by reverse mode (`step`: one stored state per step, "
+                "`two_level`: checkpoints per record and per step). Peak RSS = the process's high-water mark.", "",
+                table(["id", "kind", "dx m", "steps", "time s", "× forward", "peak RSS MiB", "XLA temp MiB", "status"], rows), ""]
+    g = d.get("grid") or {}
+    if g.get("points"):
+        out += [f"{anchor('fitcost-grid-frozen')} frozen-mode loss grid, {g['points']} points in batches of {g.get('batch')} "
+                f"(dx = {g.get('dx')} m, {g.get('devices')} device): {f3(g.get('points_per_s'), '.4g')} points/s vmapped "
+                f"against {f3(g.get('serial_points_per_s'), '.4g')} points/s in a serial loop of the jitted single-point "
+                f"loss ({f3(g.get('speedup'))}×; results equal to {f3(g.get('max_rel_diff_vs_serial'), '.1e')}).", ""]
+    b = d.get("batch") or {}
+    if b.get("rows"):
+        out += [f"Coupled-mode batches (dx = {b.get('dx')} m, a {b.get('window_ms')} ms burn window, {b.get('steps')} steps): "
+                "`jax.vmap` over B parameter sets against a loop of B jitted single runs:", "",
+                table(["id", "B", "vmapped s", "serial s", "vmapped evals/s", "serial evals/s", "speed-up", "max abs diff"],
+                      [[anchor(f"fitcost-batch-B{r['B']}"), r["B"], f3(r.get("vmap_s")), f3(r.get("serial_s")),
+                        f3(r.get("vmap_evals_per_s")), f3(r.get("serial_evals_per_s")), f3(r.get("speedup")),
+                        f3(r.get("max_abs_diff"), ".1e")] for r in b["rows"]]), ""]
+    return out
 
 
 # ---------------------------------------------------------------------------------------------
@@ -728,7 +773,9 @@ def write_report(outdir, meta, data, runs):
     v = meta["versions"]
     md = ["# diffsph benchmark results", "",
           f"Produced by **`{meta['command']}`** ({'quick smoke mode: tiny settings, the numbers are not meaningful' if meta['quick'] else 'full run'}), "
-          f"started {meta['date']}, {meta.get('total_s', 0):.0f} s in all.", "",
+          f"started {meta['date']}, {meta.get('total_s', 0):.0f} s in all."
+          + (f" Re-rendered from the same JSON (nothing re-measured) by `{meta['rerendered']['command']}` at "
+             f"{meta['rerendered']['date']}." if meta.get("rerendered") else ""), "",
           f"- machine: {m['cpu_model']}, {m['cores']} cores ({m.get('usable_cores')} usable), {m.get('memory_gib')} GiB "
           f"memory, {m['platform']}",
           f"- **load average (1, 5, 15 min) before: {meta['loadavg_before']}, after: {meta.get('loadavg_after')}** — "

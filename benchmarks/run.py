@@ -110,34 +110,8 @@ def _load(p):
         return None
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description="Run every diffsph benchmark and write RESULTS.md + plots.",
-                                 formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
-    ap.add_argument("--quick", action="store_true", help="smoke mode: tiny settings, < 5 min, asserts no timings")
-    ap.add_argument("--only", nargs="+", choices=ORDER, metavar="NAME", help=f"run only these ({', '.join(ORDER)})")
-    ap.add_argument("--skip", nargs="+", choices=ORDER, metavar="NAME", default=[], help="do not run these")
-    ap.add_argument("--out", default=HERE, help="output folder for RESULTS.md and results/ (default: benchmarks/)")
-    ap.add_argument("--timeout", type=float, default=None, help="per benchmark [s] (quick 600, full 7200)")
-    a = ap.parse_args(argv)
-    t0 = time.perf_counter()
-    outdir = os.path.abspath(a.out)
-    resdir = os.path.join(outdir, "results")
-    logdir = os.path.join(resdir, "logs")
-    try:
-        os.makedirs(logdir, exist_ok=True)
-    except OSError as e:
-        print(f"run.py: cannot create {logdir}: {e}", file=sys.stderr)
-        return 2
-    meta = C.header(a.quick)
-    meta["command"] = "python benchmarks/run.py" + "".join(" " + x for x in (argv if argv is not None else sys.argv[1:]))
-    names = [n for n in ORDER if (a.only is None or n in a.only) and n not in a.skip]
-    timeout = a.timeout or (600.0 if a.quick else 7200.0)
-    runs = {}
-    for n in names:
-        runs[n] = run_one(n, a.quick, resdir, logdir, timeout)
-        C.log(f"[run] {n}: {runs[n]['status']} ({runs[n].get('seconds', 0):.0f} s) {runs[n].get('detail', '')}")
-    meta["loadavg_after"] = C.loadavg()
-    meta["total_s"] = time.perf_counter() - t0
+def _gather_and_report(outdir, resdir, logdir, meta, runs, quick):
+    """Collect the JSON of this run (and, labelled, of earlier ones) and write RESULTS.md."""
     # gather: fresh JSON for what ran now, earlier JSON (labelled) for the rest
     data = {}
     for key, fname, bench in (("pareto", "pareto.json", "pareto"), ("peers", "peers.json", "peers"),
@@ -152,7 +126,7 @@ def main(argv=None):
         if p.startswith("gas") and p.endswith(".json"):
             d = _load(os.path.join(resdir, p))
             if d is not None:
-                if a.quick != bool(d.get("quick", "quick" in p)):
+                if quick != bool(d.get("quick", "quick" in p)):
                     continue
                 cur = "gas" in runs and runs["gas"]["status"] == "ok" and os.path.getmtime(os.path.join(resdir, p)) >= runs["gas"]["started"]
                 gas_files.append((p, d, cur))
@@ -183,6 +157,48 @@ def main(argv=None):
         C.log(f"[run] FAILED: {', '.join(failed)} (see {logdir})")
         return 1
     return 0
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description="Run every diffsph benchmark and write RESULTS.md + plots.",
+                                 formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
+    ap.add_argument("--quick", action="store_true", help="smoke mode: tiny settings, < 5 min, asserts no timings")
+    ap.add_argument("--only", nargs="+", choices=ORDER, metavar="NAME", help=f"run only these ({', '.join(ORDER)})")
+    ap.add_argument("--skip", nargs="+", choices=ORDER, metavar="NAME", default=[], help="do not run these")
+    ap.add_argument("--out", default=HERE, help="output folder for RESULTS.md and results/ (default: benchmarks/)")
+    ap.add_argument("--timeout", type=float, default=None, help="per benchmark [s] (quick 600, full 7200)")
+    ap.add_argument("--report-only", action="store_true",
+                    help="run nothing: re-render RESULTS.md from the last run's JSON (results/run_meta.json); the "
+                         "header keeps that run's command and says when it was re-rendered")
+    a = ap.parse_args(argv)
+    t0 = time.perf_counter()
+    outdir = os.path.abspath(a.out)
+    resdir = os.path.join(outdir, "results")
+    logdir = os.path.join(resdir, "logs")
+    try:
+        os.makedirs(logdir, exist_ok=True)
+    except OSError as e:
+        print(f"run.py: cannot create {logdir}: {e}", file=sys.stderr)
+        return 2
+    if a.report_only:
+        meta = _load(os.path.join(resdir, "run_meta.json"))
+        if meta is None:
+            print(f"run.py: --report-only needs {os.path.join(resdir, 'run_meta.json')} from an earlier run", file=sys.stderr)
+            return 2
+        meta["rerendered"] = dict(date=C.now_iso(), command="python benchmarks/run.py" + "".join(
+            " " + x for x in (argv if argv is not None else sys.argv[1:])))
+        return _gather_and_report(outdir, resdir, logdir, meta, meta.get("runs", {}), bool(meta.get("quick")))
+    meta = C.header(a.quick)
+    meta["command"] = "python benchmarks/run.py" + "".join(" " + x for x in (argv if argv is not None else sys.argv[1:]))
+    names = [n for n in ORDER if (a.only is None or n in a.only) and n not in a.skip]
+    timeout = a.timeout or (600.0 if a.quick else 7200.0)
+    runs = {}
+    for n in names:
+        runs[n] = run_one(n, a.quick, resdir, logdir, timeout)
+        C.log(f"[run] {n}: {runs[n]['status']} ({runs[n].get('seconds', 0):.0f} s) {runs[n].get('detail', '')}")
+    meta["loadavg_after"] = C.loadavg()
+    meta["total_s"] = time.perf_counter() - t0
+    return _gather_and_report(outdir, resdir, logdir, meta, runs, a.quick)
 
 
 if __name__ == "__main__":

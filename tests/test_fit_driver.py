@@ -206,7 +206,7 @@ def test_bad_inputs_exit_2_without_output(tmp_path, case, needle):
     assert len(lines) == 1 and lines[0].startswith("diffsph: error: "), e
     assert needle in lines[0], lines[0]
     assert o == ""
-    assert not out.exists() and not list(tmp_path.glob(".tmp-*"))
+    assert not out.exists() and not [q for q in tmp_path.iterdir() if q.name.startswith(".")]  # no temp file left
 
 
 def test_bad_grid_arguments_exit_2(tmp_path):

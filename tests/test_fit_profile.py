@@ -99,3 +99,29 @@ def test_profile_flags_a_parameter_the_data_do_not_bound():
     assert prof["t"]["upper"] is None
     kinds = {i["kind"] for i in profile_issues(prof, {"t": float(unc.stderr[0])})}
     assert "profile_open" in kinds
+
+
+def test_profile_reports_a_better_point_than_an_unconverged_optimum():
+    """Started from a point that is not the minimum, the profile finds lower losses and says so."""
+    sigma = 0.05
+    y = 0.3 + 1.7 * X
+    space = ParamSpace([ParamSpec("a", 0.0, -1e3, 1e3), ParamSpec("b", 1.0, -1e3, 1e3)])
+
+    def residual(z, data):
+        from diffsph.fit.transforms import from_unconstrained
+
+        th = from_unconstrained(space, z)
+        return (th[0] + th[1] * X - data) / sigma, {}
+
+    res, unc = _fit(space, residual, jnp.asarray(y))
+    from diffsph.fit.transforms import to_unconstrained
+
+    z_off = to_unconstrained(space, np.asarray(res.theta) + np.array([0.0, 3 * unc.stderr[1]]))
+    L_off = 0.5 * float(jnp.sum(residual(z_off, jnp.asarray(y))[0] ** 2))
+    prof = profile_intervals(residual, z_off, L_off, unc.cov_z, space=space, args=jnp.asarray(y), delta=0.5, jac="fwd")
+    assert prof["a"]["min_dL"] < -1.0  # re-optimising b at fixed a undoes the offset
+    zb = to_unconstrained(space, np.asarray(prof["a"]["best_theta"]))
+    L_best = 0.5 * float(jnp.sum(residual(zb, jnp.asarray(y))[0] ** 2))
+    assert L_best - L_off == pytest.approx(prof["a"]["min_dL"], rel=1e-6)  # best_theta is where it was seen
+    kinds = [i["kind"] for i in profile_issues(prof, dict(zip(space.names, unc.stderr)))]
+    assert "better_point" in kinds

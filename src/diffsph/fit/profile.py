@@ -80,7 +80,8 @@ def profile_intervals(residual_fn: Callable, z_opt, loss_opt: float, cov_z, *, s
     jac : inner-LM Jacobian, ``"fd"`` (vmapped central differences, for coupled runs) or ``"fwd"``.
 
     Returns ``{name: dict(lower, upper (theta units or None), half_width, points=[(theta_i, dL)],
-    evals)}``.
+    evals, min_dL, best_theta)}`` -- ``min_dL < 0`` means the inner fits found a lower loss than
+    ``loss_opt`` (``best_theta``, all parameters): the optimum was not the minimum.
     """
     z_opt = np.asarray(z_opt, float)
     cov_z = np.asarray(cov_z, float)
@@ -118,11 +119,17 @@ def profile_intervals(residual_fn: Callable, z_opt, loss_opt: float, cov_z, *, s
 
         sd = math.sqrt(cov_z[i, i]) if np.isfinite(cov_z[i, i]) and cov_z[i, i] > 0 else 0.1
         pts, ends = [], {}
+        best = [0.0, None]  # lowest L_p - L_min seen and the full theta there
+
+        def seen(d, z):
+            if d < best[0]:
+                best[0], best[1] = d, np.asarray(from_unconstrained(space, jnp.asarray(z)), float).tolist()
         for side in (-1.0, 1.0):
             lo_s, lo_d = 0.0, 0.0  # inside: dL < delta
             s, hi = sd, None
             for _ in range(1 + max_expand):
                 d, z = point(z_opt[i] + side * s)
+                seen(d, z)
                 pts.append((float(from_unconstrained(space, jnp.asarray(z))[i]), d))
                 if progress is not None:
                     progress(names[i], pts[-1])
@@ -138,6 +145,7 @@ def profile_intervals(residual_fn: Callable, z_opt, loss_opt: float, cov_z, *, s
                 a, b = math.sqrt(lo_d), math.sqrt(hi[1])
                 s = lo_s + (hi[0] - lo_s) * (math.sqrt(delta) - a) / max(b - a, 1e-300)
                 d, z = point(z_opt[i] + side * s)
+                seen(d, z)
                 pts.append((float(from_unconstrained(space, jnp.asarray(z))[i]), d))
                 if d >= delta:
                     hi = (s, d)
@@ -152,7 +160,7 @@ def profile_intervals(residual_fn: Callable, z_opt, loss_opt: float, cov_z, *, s
         lo, up = ends[-1.0], ends[1.0]
         out[names[i]] = dict(lower=lo, upper=up, value=theta_i,
                              half_width=(0.5 * (up - lo) if lo is not None and up is not None else None),
-                             points=sorted(pts), evals=evals[0], delta=delta)
+                             points=sorted(pts), evals=evals[0], delta=delta, min_dL=best[0], best_theta=best[1])
     return out
 
 
@@ -160,6 +168,11 @@ def profile_issues(prof: dict, stderr: dict, factor: float = 2.0) -> list:
     """Messages where the profile interval is open or much wider than the Gauss--Newton error."""
     msgs = []
     for n, pr in prof.items():
+        if pr.get("min_dL", 0.0) < -0.1 * pr["delta"]:
+            msgs.append(dict(kind="better_point", params=[n],
+                             message=f"{n}: profiling found a loss {-pr['min_dL']:.3g} below the fit's optimum, at "
+                                     f"{pr['best_theta']}: the fit had not reached the minimum (a rough or flat "
+                                     f"loss); refit from there, and read the interval relative to that point"))
         if pr["lower"] is None or pr["upper"] is None:
             side = "below" if pr["lower"] is None else "above"
             msgs.append(dict(kind="profile_open", params=[n],
