@@ -45,14 +45,6 @@ import time
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import _common as C  # noqa: E402
 
-CLOSED = ["domain.x_max=1.0", "domain.x_membrane=0.3", "sensors.names=[]", "sensors.positions=[]",
-          "left.rho=5.8", "left.p=5e5", 'numerics.spacing="equal_mass"',
-          "cloud.x0=0.6", "cloud.x1=0.85", "cloud.theta_d=0.005", "cloud.diameter=10e-6",
-          'coupling.drag="ingebo"', 'coupling.heat="knudsen_katz"', "coupling.radiation=true",
-          "coupling.collision=true", "numerics.dx=8e-3", "numerics.cloud_particles=40",
-          "run.t_end=2.5e-3", "run.n_snapshots=5", "run.records_per_snapshot=20"]
-
-
 def _run(scene, over):
     from diffsph.api import run
     from diffsph.config import load_scene
@@ -114,13 +106,13 @@ def part_conservation(quick):
 
     rows = []
     for heating in ("gas",) if quick else ("gas", "split"):
-        r, w = _run("exp6_inert", CLOSED + [f'coupling.drag_heating="{heating}"'])
+        r, w = _run("closed_cloud", [f'coupling.drag_heating="{heating}"'])
         M, E = np.asarray(r.records["mass"]), np.asarray(r.records["energy"])
         rows.append(dict(id=f"verify-conservation-{heating}", drag_heating=heating, wall_s=w,
                          finite=bool(r.summary["finite"]), mass_rel_change=float(np.max(np.abs(M - M[0])) / M[0]),
                          energy_rel_change=float(np.max(np.abs(E - E[0])) / E[0]),
                          max_particle_temperature_K=r.summary["max_particle_temperature_K"],
-                         command="bench_verify.py --parts conservation (overrides: CLOSED in the script)"))
+                         command=f'diffsph run closed_cloud --set coupling.drag_heating="{heating}" --json'))
     return rows
 
 

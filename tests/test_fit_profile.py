@@ -30,6 +30,18 @@ def _z0(space):
     return to_unconstrained(space, np.asarray(space.theta0, float))
 
 
+def _one_parameter(model, t0, sigma):
+    """(space, residual) of the one-parameter model y = model(t) with noise sigma."""
+    space = ParamSpace([ParamSpec("t", t0, -1e3, 1e3)])
+
+    def residual(z, data):
+        from diffsph.fit.transforms import from_unconstrained
+
+        return (model(from_unconstrained(space, z)[0]) - data) / sigma, {}
+
+    return space, residual
+
+
 def test_profile_interval_of_a_linear_model_equals_the_gauss_newton_error():
     """r = (a + b x - y)/sigma: the profile of each parameter is exactly quadratic, so the
     Delta chi^2 = 1 interval is theta +- stderr (to the refinement tolerance)."""
@@ -62,13 +74,7 @@ def test_profile_interval_of_a_curved_model_matches_the_analytic_likelihood_rati
     sigma, c = 0.5, 1.0
     y = c + sigma * rng.standard_normal(X.size)
     ybar, m = float(np.mean(y)), X.size
-    space = ParamSpace([ParamSpec("t", 0.5, -1e3, 1e3)])
-
-    def residual(z, data):
-        from diffsph.fit.transforms import from_unconstrained
-
-        t = from_unconstrained(space, z)[0]
-        return (jnp.exp(t) - data) / sigma, {}
+    space, residual = _one_parameter(jnp.exp, 0.5, sigma)
 
     res, unc = _fit(space, residual, jnp.asarray(y))
     prof = profile_intervals(residual, res.z, float(res.loss), unc.cov_z, space=space, args=jnp.asarray(y),
@@ -85,13 +91,7 @@ def test_profile_flags_a_parameter_the_data_do_not_bound():
     """A parameter that only enters through a saturating function (tanh(t) with t >> 1) is unbounded above."""
     sigma = 0.1
     y = np.ones_like(X) * 0.99995
-    space = ParamSpace([ParamSpec("t", 2.0, -1e3, 1e3)])
-
-    def residual(z, data):
-        from diffsph.fit.transforms import from_unconstrained
-
-        t = from_unconstrained(space, z)[0]
-        return (jnp.tanh(t) - data) / sigma, {}
+    space, residual = _one_parameter(jnp.tanh, 2.0, sigma)
 
     res, unc = _fit(space, residual, jnp.asarray(y))
     prof = profile_intervals(residual, res.z, float(res.loss), unc.cov_z, space=space, args=jnp.asarray(y),

@@ -10,20 +10,13 @@ from diffsph.api import run
 from diffsph.config import load_scene
 from diffsph.scenes import build
 
-# a 1 m closed tube: a Mach ~1.6 shock runs into a cloud of 10 um aluminium (theta_d = 0.005, mass
-# loading 11) 0.15 m from the end wall, reflects and crosses the cloud again; the contact arrives at
-# the cloud as well (equal-mass lattice: no heavy driver cells)
-CLOSED = ["domain.x_max=1.0", "domain.x_membrane=0.3", "sensors.names=[]", "sensors.positions=[]",
-          "left.rho=5.8", "left.p=5e5", 'numerics.spacing="equal_mass"',
-          "cloud.x0=0.6", "cloud.x1=0.85", "cloud.theta_d=0.005", "cloud.diameter=10e-6",
-          'coupling.drag="ingebo"', 'coupling.heat="knudsen_katz"', "coupling.radiation=true",
-          "coupling.collision=true", "numerics.dx=8e-3", "numerics.cloud_particles=40",
-          "run.t_end=2.5e-3", "run.n_snapshots=5", "run.records_per_snapshot=20"]
+# scene closed_cloud: a 1 m closed tube, a Mach ~1.6 shock into a cloud of 10 um aluminium (theta_d =
+# 0.005, mass loading 11) 0.15 m from the end wall, every coupling term on (see its TOML)
 
 
 @pytest.mark.parametrize("heating", ["gas", "split"])
 def test_closed_tube_with_every_coupling_term_conserves_mass_and_energy(heating):
-    r = run(load_scene("exp6_inert", CLOSED + [f'coupling.drag_heating="{heating}"']))
+    r = run(load_scene("closed_cloud", [f'coupling.drag_heating="{heating}"']))
     rec = r.records
     M, E = rec["mass"], rec["energy"]
     assert np.max(np.abs(M - M[0])) / M[0] < 1e-14

@@ -89,10 +89,6 @@ def profile_intervals(residual_fn: Callable, z_opt, loss_opt: float, cov_z, *, s
     names = space.names
     which = range(p) if which is None else which
 
-    def L_of(z):
-        r = residual_fn(jnp.asarray(z), args)[0]
-        return 0.5 * float(jnp.sum(r * r))
-
     L_eval = jax.jit(lambda z, a: 0.5 * jnp.sum(residual_fn(z, a)[0] ** 2))
     out = {}
     for i in which:
