@@ -197,3 +197,50 @@ def run_python(args, env_extra=None, timeout=None, cwd=ROOT):
 def last_lines(text: str, n: int = 3) -> str:
     lines = [l for l in (text or "").strip().splitlines() if l.strip()]
     return " | ".join(lines[-n:])[:600]
+
+
+def lm_vs_nelder_mead(prob, max_lm=200, max_nm=20000, rel=1e-6):
+    """Our LM against scipy's (adaptive) Nelder-Mead on the frozen-mode loss of a prepared
+    ``diffsph.fit.driver.Problem``, from the config's start. Both are warmed up first, so wall times
+    compare optimisation, not compilation. ``evals_to_reach``: evaluations until the best loss so far
+    is within ``rel`` of LM's optimum (LM: nominal counting, residual 1 + Jacobian 1 + p)."""
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+    from scipy.optimize import minimize as sp_minimize
+
+    from diffsph.fit.optimize import minimize
+
+    r = prob.residual_fn("frozen")
+    data = prob.data("frozen")
+    z0 = prob.space.z0()
+    minimize("lm", r, z0, max_iter=1, has_aux=True, args=data, space=prob.space)  # compile
+    t0 = time.perf_counter()
+    res = minimize("lm", r, z0, max_iter=max_lm, has_aux=True, args=data, space=prob.space)
+    lm_wall = time.perf_counter() - t0
+    target = res.loss * (1 + rel)
+    lm_reach = int(res.eval_history[int(np.argmax(res.history <= target))])
+    L = jax.jit(lambda z, d: 0.5 * jnp.sum(r(z, d)[0] ** 2))
+    L(jnp.asarray(z0), data).block_until_ready()
+    trace = []
+
+    def f(z):
+        v = float(L(jnp.asarray(z), data))
+        trace.append(v)
+        return v
+
+    t0 = time.perf_counter()
+    nm = sp_minimize(f, z0, method="Nelder-Mead",
+                     options=dict(adaptive=True, maxfev=max_nm, xatol=1e-10, fatol=1e-12 * res.loss))
+    nm_wall = time.perf_counter() - t0
+    hit = np.nonzero(np.minimum.accumulate(np.asarray(trace)) <= target)[0]
+    reach = int(hit[0]) + 1 if hit.size else None
+    return dict(p=prob.space.size,
+                lm=dict(loss=res.loss, iterations=res.iterations, forward_evals=res.forward_evals,
+                        evals_to_reach=lm_reach, n_residual=res.n_residual, n_jacobian=res.n_jacobian,
+                        wall_s=lm_wall, converged=res.converged, theta=np.asarray(res.theta).tolist()),
+                nelder_mead=dict(loss=float(nm.fun), nfev=int(nm.nfev), evals_to_reach=reach, wall_s=nm_wall,
+                                 wall_s_to_reach=nm_wall * reach / len(trace) if reach else None,
+                                 theta=np.asarray(prob.space.theta_of(nm.x)).tolist(), message=str(nm.message)),
+                ratio_evals_to_reach=(reach / lm_reach) if reach else None,
+                ratio_evals_total=nm.nfev / res.forward_evals)

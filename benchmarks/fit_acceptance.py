@@ -186,51 +186,11 @@ def part_joint():
 
 
 def _nm_vs_lm(config):
-    import jax
-    import jax.numpy as jnp
-    import numpy as np
-    from scipy.optimize import minimize as sp_minimize
-
     from diffsph.fit.driver import Problem
     from diffsph.fit.fitconfig import load_fit_config
-    from diffsph.fit.optimize import minimize
 
     prob = Problem(load_fit_config(os.path.join(FITTING, config), ['fit.mode="frozen"'])).prepare()
-    r = prob.residual_fn("frozen")
-    data = prob.data("frozen")
-    z0 = prob.space.z0()
-    minimize("lm", r, z0, max_iter=1, has_aux=True, args=data, space=prob.space)  # compile
-    t0 = time.perf_counter()
-    res = minimize("lm", r, z0, max_iter=200, has_aux=True, args=data, space=prob.space)
-    lm_wall = time.perf_counter() - t0
-    target = res.loss * (1 + 1e-6)
-    k = int(np.argmax(res.history <= target))
-    lm_reach = int(res.eval_history[k])
-    L = jax.jit(lambda z, d: 0.5 * jnp.sum(r(z, d)[0] ** 2))
-    L(jnp.asarray(z0), data).block_until_ready()
-    trace = []
-
-    def f(z):
-        v = float(L(jnp.asarray(z), data))
-        trace.append(v)
-        return v
-
-    t0 = time.perf_counter()
-    nm = sp_minimize(f, z0, method="Nelder-Mead",
-                     options=dict(adaptive=True, maxfev=20000, xatol=1e-10, fatol=1e-12 * res.loss))
-    nm_wall = time.perf_counter() - t0
-    best = np.minimum.accumulate(np.asarray(trace))
-    hit = np.nonzero(best <= target)[0]
-    reach = int(hit[0]) + 1 if hit.size else None
-    return dict(config=config, p=prob.space.size,
-                lm=dict(loss=res.loss, iterations=res.iterations, forward_evals=res.forward_evals,
-                        evals_to_reach=lm_reach, n_residual=res.n_residual, n_jacobian=res.n_jacobian,
-                        wall_s=lm_wall, converged=res.converged),
-                nelder_mead=dict(loss=float(nm.fun), nfev=int(nm.nfev), evals_to_reach=reach, wall_s=nm_wall,
-                                 wall_s_to_reach=nm_wall * reach / len(trace) if reach else None,
-                                 message=str(nm.message)),
-                ratio_evals_to_reach=(reach / lm_reach) if reach else None,
-                ratio_evals_total=nm.nfev / res.forward_evals)
+    return dict(config=config, **C.lm_vs_nelder_mead(prob))
 
 
 def part_nm():

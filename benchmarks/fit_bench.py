@@ -197,46 +197,7 @@ def child_batch(dx, window_ms, sizes, repeats):
 
 
 def child_nm(dx, max_nm):
-    import jax
-    import jax.numpy as jnp
-    import numpy as np
-    from scipy.optimize import minimize as sp_minimize
-
-    from diffsph.fit.optimize import minimize
-
-    prob = _problem(dx)
-    r = prob.residual_fn("frozen")
-    data = prob.data("frozen")
-    z0 = prob.space.z0()
-    # warm the compiled evaluators so that wall times compare optimisation, not compilation
-    res = minimize("lm", r, z0, max_iter=1, has_aux=True, args=data, space=prob.space)
-    t0 = time.perf_counter()
-    res = minimize("lm", r, z0, max_iter=100, has_aux=True, args=data, space=prob.space)
-    lm_wall = time.perf_counter() - t0
-    L = jax.jit(lambda z, d: 0.5 * jnp.sum(r(z, d)[0] ** 2))
-    L(jnp.asarray(z0), data).block_until_ready()
-    trace = []
-
-    def f(z):
-        v = float(L(jnp.asarray(z), data))
-        trace.append(v)
-        return v
-
-    t0 = time.perf_counter()
-    nm = sp_minimize(f, z0, method="Nelder-Mead", options=dict(adaptive=True, maxfev=max_nm, xatol=1e-10,
-                                                              fatol=1e-12 * res.loss))
-    nm_wall = time.perf_counter() - t0
-    best = np.minimum.accumulate(np.asarray(trace))
-    hit = np.nonzero(best <= res.loss * (1 + 1e-6))[0]
-    reach = int(hit[0]) + 1 if hit.size else None
-    # LM wall time per evaluation-equivalent vs Nelder-Mead per evaluation
-    return dict(dx=dx, lm=dict(loss=res.loss, iterations=res.iterations, forward_evals=res.forward_evals,
-                               n_residual=res.n_residual, n_jacobian=res.n_jacobian, wall_s=lm_wall,
-                               converged=res.converged, theta=res.theta.tolist()),
-                nelder_mead=dict(loss=float(nm.fun), nfev=int(nm.nfev), evals_to_reach_lm_loss=reach,
-                                 wall_s=nm_wall, wall_s_to_reach=(nm_wall * reach / len(trace)) if reach else None,
-                                 theta=prob.space.theta_of(nm.x).tolist(), message=str(nm.message)),
-                ratio_evals=(reach / res.forward_evals) if reach else None)
+    return dict(dx=dx, **C.lm_vs_nelder_mead(_problem(dx), max_lm=100, max_nm=max_nm))
 
 
 CHILDREN = dict(prepare=child_prepare, deriv=child_deriv, grid=child_grid, batch=child_batch, nm=child_nm)

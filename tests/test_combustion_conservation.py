@@ -16,26 +16,11 @@ from diffsph import api, config, integrator
 from diffsph import observables as ob
 from diffsph.scenes import build
 
-R_AIR = 287.05
-
-
-def box_cfg(T=1100.0, p=2.4e6, L=0.05, **over):
-    rho = p / (R_AIR * T)
-    raw = {
-        "scene": {"name": "burn_box", "kind": "riemann"},
-        "domain": {"x_min": 0.0, "x_max": L, "x_membrane": L / 2},
-        "left": {"rho": rho, "p": p}, "right": {"rho": rho, "p": p},
-        "cloud": {"enabled": True, "x0": 0.4 * L, "x1": 0.6 * L, "theta_d": 0.001, "diameter": 40e-6, "u0": 50.0},
-        "burn": {"model": "kv", "K": 2.2e4, "T_ign": 718.0, "ignition": "smooth", "width": 5.0},
-        "run": {"t_end": 1e-4, "n_snapshots": 2, "records_per_snapshot": 10},
-        "numerics": {"dx": 1e-3, "cloud_particles": 10, "spacing": "equal_spacing"},
-    }
-    for k, v in over.items():
-        sec, key = k.split("__")
-        raw.setdefault(sec, {})[key] = v
-    cfg = config.merge(config.defaults(), raw, "test")
-    config.validate(cfg)
-    return cfg
+def box_cfg(**over):
+    """Scene ``burn_box`` (its TOML: the box, the cloud and K&V at K = 2.2e4 s/m^2) with overrides
+    given as ``section__key=value``."""
+    return config.load_scene("burn_box", [f"{k.replace('__', '.')}={v!r}" if not isinstance(v, str)
+                                          else f'{k.replace("__", ".")}="{v}"' for k, v in over.items()])
 
 
 @pytest.fixture(scope="module")

@@ -28,25 +28,16 @@ from diffsph.scenes import build
 
 pytestmark = pytest.mark.slow
 
-R_AIR = 287.05
 FD_STEP = {"K": 1e-4, "c2": 1e-4, "Ea2": 1e-4}  # relative
 FD_STEP_T = 0.01  # K, absolute
 
 
 def heating_box(model, **burn):
-    T, p, L = 1100.0, 2.4e6, 0.05
-    rho = p / (R_AIR * T)
-    raw = {
-        "scene": {"name": "grad_box", "kind": "riemann"},
-        "domain": {"x_min": 0.0, "x_max": L, "x_membrane": L / 2},
-        "left": {"rho": rho, "p": p}, "right": {"rho": rho, "p": p},
-        "cloud": {"enabled": True, "x0": 0.4 * L, "x1": 0.6 * L, "theta_d": 0.001, "diameter": 10e-6, "T0": 600.0},
-        "burn": dict({"model": model, "T_ign": 800.0, "ignition": "smooth", "width": 10.0}, **burn),
-        "run": {"t_end": 3e-4, "n_snapshots": 1, "records_per_snapshot": 2},
-        "numerics": {"dx": 1e-3, "cloud_particles": 10, "spacing": "equal_spacing", "second_order": False},
-    }
-    cfg = config.merge(config.defaults(), raw, "test")
-    config.validate(cfg)
+    # scene burn_box with 10 um particles starting at 600 K, at rest, heated through T_ign = 800 K
+    over = ["cloud.diameter=10e-6", "cloud.T0=600.0", "cloud.u0=0.0", f'burn.model="{model}"', "burn.T_ign=800.0",
+            "burn.width=10.0", "run.t_end=3e-4", "run.n_snapshots=1", "run.records_per_snapshot=2",
+            "numerics.second_order=false"] + [f"burn.{k}={v!r}" for k, v in burn.items()]
+    cfg = config.load_scene("burn_box", over)
     su = build(cfg)
 
     def burnt(params):

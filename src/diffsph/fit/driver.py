@@ -97,6 +97,11 @@ class Problem:
     def data(self, mode: str):
         return tuple(e.data(mode) for e in self.experiments)
 
+    def _targets(self):
+        """Per experiment: the measured curve divided by its norm, and its weights (1/sigma or 1)."""
+        ys = [jnp.asarray(e.curve.y / n) for e, n in zip(self.experiments, self.ynorm)]
+        return ys, [weights_from_sigma(e.curve.sigma) for e in self.experiments]
+
     def model_fns(self, mode: str, remat: str = "step"):
         return [e.curve_fn(mode, self.names, remat) for e in self.experiments]
 
@@ -108,8 +113,7 @@ class Problem:
             return self._res[key]
         fns = self.model_fns(mode, remat)
         space, base = self.space, self.fit_baseline
-        ys = [jnp.asarray(e.curve.y / n) for e, n in zip(self.experiments, self.ynorm)]
-        ws = [weights_from_sigma(e.curve.sigma) for e in self.experiments]
+        ys, ws = self._targets()
         norms = jnp.asarray(self.ynorm)
 
         def residual(z, data):
@@ -138,8 +142,7 @@ class Problem:
             return self._res[key]
         fns = self.model_fns(mode, remat)
         space, base = self.space, self.fit_baseline
-        ys = [jnp.asarray(e.curve.y / n) for e, n in zip(self.experiments, self.ynorm)]
-        ws = [weights_from_sigma(e.curve.sigma) for e in self.experiments]
+        ys, ws = self._targets()
 
         def part(k):
             def r(z, d):
@@ -208,8 +211,7 @@ class Problem:
         names = tuple(names or self.names)
         remat = remat or self.fc.fit["remat"]
         fns = [e.curve_fn(mode, names, remat) for e in self.experiments]
-        ys = [jnp.asarray(e.curve.y / n) for e, n in zip(self.experiments, self.ynorm)]
-        ws = [weights_from_sigma(e.curve.sigma) for e in self.experiments]
+        ys, ws = self._targets()
         base, norms = self.fit_baseline, self.ynorm
 
         def f(values, data):
