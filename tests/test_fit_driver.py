@@ -425,6 +425,22 @@ def test_grid_cli_landscape(fit_run):
     assert np.nanmin(g["loss"]) >= fit_run["report"]["loss"] - 1e-6 * fit_run["report"]["loss"]
 
 
+def test_grid_default_batch_is_1024_points_in_frozen_mode(fit_run):
+    """Without --batch-size a frozen grid goes in batches of up to 1024 points (one batch here, 17 x 17),
+    with the same losses as batches of 40."""
+    axes = ["--param", "T_ign=700:760:17", "--param", "c2=3e-6:1e-4:17:log", "--no-curves", "--json"]
+    rc, o, e = invoke("grid", fit_run["config"], *axes)
+    assert rc == 0, e
+    s = json.loads(o)
+    assert s["n_points"] == 289 and s["batch_size"] == 289
+    rc, o2, e = invoke("grid", fit_run["config"], *axes, "--batch-size", "40")
+    assert rc == 0, e
+    assert json.loads(o2)["batch_size"] == 40
+    b40 = json.loads(o2)["best"]
+    assert b40["index"] == s["best"]["index"]
+    assert b40["loss"] == pytest.approx(s["best"]["loss"], rel=1e-12)  # batching changes round-off only
+
+
 def test_curve_from_hdf5_group_relative_to_config(tmp_path):
     """A config's curve may be an HDF5 group (file.h5:/group), relative to the config file."""
     import h5py

@@ -140,7 +140,9 @@ def add_grid_arguments(p) -> None:
                    help="one grid axis (repeatable), e.g. --param T_ign=700:760:31 --param c2=1e-6:1e-4:40:log")
     p.add_argument("--mode", choices=("frozen", "coupled"), default=None,
                    help="fidelity (default: frozen, or coupled when the config's mode is coupled)")
-    p.add_argument("--batch-size", type=int, default=256, metavar="B", help="grid points per vmapped batch (bounds memory)")
+    p.add_argument("--batch-size", type=int, default=None, metavar="B",
+                   help="grid points per vmapped batch (bounds memory; default 1024 in frozen mode, where it was "
+                        "1.5x faster than 256 on 2 cores, and 256 in coupled mode)")
     p.add_argument("--out", metavar="G.h5", help="write the grid (loss, axes, curves) to this HDF5 file, atomically")
     p.add_argument("--png", metavar="G.png", help="loss-landscape figure (default: next to --out)")
     p.add_argument("--no-curves", action="store_true", help="do not keep the model curves of every point")
@@ -157,7 +159,7 @@ def run_grid(args) -> int:
     if not args.params:
         raise DiffsphError("grid: give at least one --param NAME=LO:HI:N[:log]")
     axes = [grid.parse_axis(t) for t in args.params]
-    if args.batch_size < 1:
+    if args.batch_size is not None and args.batch_size < 1:
         raise DiffsphError("grid: --batch-size must be >= 1")
     out = _check_out(args.out) if args.out else None
     png = _check_out(args.png, "--png") if args.png else (out.with_suffix(".png") if out else None)
@@ -174,7 +176,8 @@ def run_grid(args) -> int:
             sys.stderr.write(f"\r  grid: {i}/{total} points")
             sys.stderr.flush()
 
-    res = grid.evaluate_grid(prob, axes, mode=mode, batch_size=args.batch_size, keep_curves=not args.no_curves,
+    batch = args.batch_size or (1024 if mode == "frozen" else 256)
+    res = grid.evaluate_grid(prob, axes, mode=mode, batch_size=batch, keep_curves=not args.no_curves,
                              progress=show)
     if progress:
         sys.stderr.write("\n")
