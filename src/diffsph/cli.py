@@ -73,15 +73,17 @@ def _add_set(p):
                    help="override one config value (TOML syntax; repeatable), e.g. --set numerics.particles=200")
 
 
-def _check_out(path: str) -> Path:
+def check_out(path: str, flag: str = "--out") -> Path:
+    """An output path that can be written (its directory exists and is writable, it is not a
+    directory), checked before anything runs; the error names the option ``flag``."""
     out = Path(path)
     d = out.parent if str(out.parent) else Path(".")
     if out.is_dir():
-        raise DiffsphError(f"--out {path}: is a directory")
+        raise DiffsphError(f"{flag} {path}: is a directory")
     if not d.is_dir():
-        raise DiffsphError(f"--out {path}: directory {d} does not exist")
+        raise DiffsphError(f"{flag} {path}: directory {d} does not exist")
     if not os.access(d, os.W_OK):
-        raise DiffsphError(f"--out {path}: directory {d} is not writable")
+        raise DiffsphError(f"{flag} {path}: directory {d} is not writable")
     return out
 
 
@@ -116,7 +118,7 @@ def cmd_run(args) -> int:
     from . import io as dio
 
     cfg = config.load_scene(args.scene, args.overrides)
-    out = _check_out(args.out) if args.out else None
+    out = check_out(args.out) if args.out else None
     progress = not args.json and not args.no_progress and sys.stderr.isatty()
     try:
         res = api.run(cfg, progress=progress, check=True)

@@ -20,6 +20,7 @@ import os
 import sys
 from pathlib import Path
 
+from .cli import check_out
 from .errors import DiffsphError
 
 FIT_HELP = "fit burn-model parameters to measured intensity curves"
@@ -34,18 +35,6 @@ def _out(text: str = "") -> None:
 def _err(text: str) -> None:
     sys.stderr.write(text + "\n")
     sys.stderr.flush()
-
-
-def _check_out(path: str, flag: str = "--out") -> Path:
-    out = Path(path)
-    d = out.parent if str(out.parent) else Path(".")
-    if out.is_dir():
-        raise DiffsphError(f"{flag} {path}: is a directory")
-    if not d.is_dir():
-        raise DiffsphError(f"{flag} {path}: directory {d} does not exist")
-    if not os.access(d, os.W_OK):
-        raise DiffsphError(f"{flag} {path}: directory {d} is not writable")
-    return out
 
 
 def _add_common(p):
@@ -108,7 +97,7 @@ def run_fit(args) -> int:
     if args.no_cache:
         os.environ["DIFFSPH_CACHE"] = "off"
     fc = load_fit_config(args.config, args.overrides)
-    out = _check_out(args.out) if args.out else None
+    out = check_out(args.out) if args.out else None
     if args.resume:
         driver.read_fit_file(args.resume)  # a bad file fails before any work
         if out is None:
@@ -161,8 +150,8 @@ def run_grid(args) -> int:
     axes = [grid.parse_axis(t) for t in args.params]
     if args.batch_size is not None and args.batch_size < 1:
         raise DiffsphError("grid: --batch-size must be >= 1")
-    out = _check_out(args.out) if args.out else None
-    png = _check_out(args.png, "--png") if args.png else (out.with_suffix(".png") if out else None)
+    out = check_out(args.out) if args.out else None
+    png = check_out(args.png, "--png") if args.png else (out.with_suffix(".png") if out else None)
     mode = args.mode or ("coupled" if fc.mode == "coupled" else "frozen")
     prob = driver.Problem(fc)
     for a in axes:
