@@ -153,6 +153,11 @@ def validate(cfg: dict) -> None:
         for key, names in known.items():
             if cfg["coupling"][key] not in names:
                 raise ConfigError(f"coupling.{key} = {cfg['coupling'][key]!r} is not one of {', '.join(names)}")
+        if cfg["coupling"]["packing"] and d["left"] == "periodic":
+            raise ConfigError("coupling.packing is not supported in a periodic tube (domain.left/right = 'periodic')")
+        if cfg["coupling"]["packing"] and cfg["numerics"]["cloud_particles"] > 4000:
+            raise ConfigError(f"coupling.packing: numerics.cloud_particles = {cfg['numerics']['cloud_particles']} "
+                              "exceeds 4000 (the constraint costs O(M^2) memory per step)")
         if cfg["coupling"]["drag"] == "constant" and cfg["coupling"]["drag_constant"] <= 0:
             raise ConfigError("coupling.drag = 'constant' needs coupling.drag_constant > 0")
     if cfg["burn"]["model"] != "none" and not c["enabled"]:

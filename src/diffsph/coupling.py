@@ -289,6 +289,18 @@ def exchange_step(state, gh: Gas, dh: Dust, geom, cg: CloudGeom, r, v_new_gas, p
 
     xg_new, xf_new = gas_move(g, r, vbar_g, model, dt)
     xd_new = d.x + dt * vbar_d
+    if dm.packing:
+        # operator split after the explicit step: inelastic contacts conserve momentum and turn the
+        # kinetic energy they remove into the parcels' heat (physics.packing)
+        from .physics.packing import pack
+
+        walls = (x0, x1) if bc == "wall" else (None, None)
+        vd_c, q_c, xd_new, pack_ok = pack(d.x, d.v, vd_new, d.m, dm.rho_mat, dm.packing_fraction, dt, *walls)
+        T_new = T_new + safe_div(q_c, d.m * dm.c_d)
+        # the predictor memory sees the constrained rates (dt = 0, the start-up evaluation: no change)
+        ad = ad + jnp.where(dt > 0, (vd_c - vd_new) / jnp.where(dt > 0, dt, 1.0), 0.0)
+        new_mem_rates = new_mem_rates[:2] + (ad, new_mem_rates[3])
+        vd_new = vd_c
     # elastic reflection of cloud particles at walls; periodic: wrap into [x_min, x_max)
     if bc == "periodic":
         xd_new = x0 + jnp.mod(xd_new - x0, x1 - x0)
@@ -323,6 +335,8 @@ def exchange_step(state, gh: Gas, dh: Dust, geom, cg: CloudGeom, r, v_new_gas, p
     code = code | jnp.where(jnp.all(cg.window_ok | out), 0, 32)
     code = code | jnp.where(jnp.all(cg.stencil_ok | out) | (not dm.collision), 0, 4)
     code = code | jnp.where(jnp.all((m_d >= 0) & (T_new > 0)), 0, 64)
+    if dm.packing:
+        code = code | jnp.where(pack_ok, 0, 256)
     return new_gas, new_dust, new_mem, code.astype(jnp.int32)
 
 
@@ -419,7 +433,8 @@ def dust_model(cfg, window):
         eta_d=n["cloud_eta"], drag=cp["drag"], drag_constant=cp["drag_constant"], heat=cp["heat"],
         viscosity=cp["viscosity"], prandtl=cp["prandtl"], radiation=cp["radiation"], emissivity=cp["emissivity"],
         collision=cp["collision"], collision_law=cp["collision_law"], collision_ps=cp["collision_ps"],
-        collision_a=cp["collision_a"], drag_heating=cp["drag_heating"], heat_release=b["heat_release"])
+        collision_a=cp["collision_a"], drag_heating=cp["drag_heating"], heat_release=b["heat_release"],
+        packing=cp["packing"], packing_fraction=cp["packing_fraction"])
 
 
 def run_summary(res) -> dict:

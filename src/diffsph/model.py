@@ -52,6 +52,8 @@ class DustModel:
     collision_a: float
     drag_heating: str  # gas | split
     heat_release: float = 0.0  # [J/kg] released to the gas per kg burnt (0: the paper's equations)
+    packing: bool = False  # hard-contact packing constraint (physics.packing)
+    packing_fraction: float = 0.55
 
 
 @dataclass(frozen=True)
@@ -78,3 +80,4 @@ class Model:
     @property
     def t_end(self) -> float:
         return self.dt * self.n_steps
+

@@ -63,6 +63,7 @@ ERROR_CODES = {
     32: "cloud window too narrow for the kernel support",
     64: "negative particle mass or temperature",
     128: "particle order broken (particles crossed)",
+    256: "packing constraint violated (the cloud does not fit between the walls at coupling.packing_fraction)",
 }
 
 
