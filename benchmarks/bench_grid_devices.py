@@ -4,7 +4,7 @@
 Three grids (``--sources``):
 
 ``fit-frozen``  the fitting issue's loss landscape, ``diffsph.fit.grid.evaluate_grid(mode="frozen")`` on
-                ``fitting/exp6.toml`` (c2 on a log axis x T_ign, 1024 points in batches of 256): every
+                ``fitting/exp6.toml`` (c2 on a log axis x T_ign, 4096 points in batches of 1024, diffsph grid's frozen default): every
                 point integrates the burn ODEs over the stored inert history and fits scale/baseline.
                 Its batches go through ``diffsph.fit.sharding.map_batches``. Throughput is the grid's own
                 ``points_per_s`` (points after the first batch / time after the first batch, so compile
@@ -30,6 +30,16 @@ same invocation. Each warms up (compile), then times ``repeats`` calls. ``cpu_pe
 process's CPU time (all threads) over the wall time of the timed calls: on an idle 2-core machine a
 perfect split reads ~2 for D = 2, and a value near 1 means the process could only get one core's worth
 (the machine was shared) -- then no split can reach 2x. Target: D=2 / D=1 >= 1.6.
+
+Threads (``--threads``). By default XLA:CPU runs each device's large element-wise ops on a thread pool
+over all cores, so on this 2-core host *one* device of the frozen grid already uses ~1.5 cores and
+two devices can add only what is left. ``--threads default,pinned`` measures every source twice: with
+XLA's default threading (rows ``grid-SRC-dD``) and with the process confined to D cores for D devices
+(``os.sched_setaffinity`` in the child before JAX starts; rows ``grid-SRC-pin-dD``), where the device
+count is the only source of parallelism -- the scaling of the sharding itself. Both ratios are
+reported; neither replaces the other. (XLA's own knobs, ``--xla_cpu_multi_thread_eigen=false
+intra_op_parallelism_threads=1``, did not confine jax 0.10.2 here: cpu/wall stayed 1.50 with one
+device; hence the affinity.)
 
 Usage: ``python benchmarks/bench_grid_devices.py --out results/grid.json [--quick] [--devices 1,2]``
 """
@@ -201,11 +211,13 @@ def main(argv=None):
     ap.add_argument("--batch", type=int, default=None, help="simulate: evaluations per call (16; quick 4)")
     ap.add_argument("--steps", type=int, default=None, help="simulate: steps per evaluation (300; quick 40)")
     ap.add_argument("--dx", type=float, default=None, help="simulate: gas spacing [m] (2e-2; quick 4e-2)")
-    ap.add_argument("--points", type=int, default=1024, help="fit-frozen: grid points")
-    ap.add_argument("--fit-batch", type=int, default=256, help="fit-frozen: points per compiled batch")
+    ap.add_argument("--points", type=int, default=4096, help="fit-frozen: grid points (four batches)")
+    ap.add_argument("--fit-batch", type=int, default=1024, help="fit-frozen: points per compiled batch (diffsph grid's frozen default)")
     ap.add_argument("--coupled-batch", type=int, default=8, help="fit-coupled: points per batch (two batches)")
     ap.add_argument("--coupled-dx", type=float, default=16e-3, help="fit-coupled: the fit's resolution [m]")
     ap.add_argument("--repeats", type=int, default=None, help="timed calls after the warm-up (3; quick 1)")
+    ap.add_argument("--threads", default=None, help="default,pinned: XLA's own threading and/or the process confined "
+                    "to as many cores as devices (full: default,pinned; quick: default)")
     ap.add_argument("--timeout", type=float, default=1800.0)
     ap.add_argument("--child", default=None, help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
@@ -214,6 +226,12 @@ def main(argv=None):
     dx = a.dx or (4e-2 if a.quick else 2e-2)
     reps = a.repeats if a.repeats is not None else (1 if a.quick else 3)
     if a.child:
+        cores = os.environ.get("DIFFSPH_BENCH_CORES")
+        if cores:  # before JAX starts its thread pools
+            avail = sorted(os.sched_getaffinity(0))
+            if len(avail) < int(cores):
+                raise SystemExit(f"DIFFSPH_BENCH_CORES={cores} but only {len(avail)} cores are available")
+            os.sched_setaffinity(0, set(avail[: int(cores)]))
         if a.child == "simulate":
             row = child_simulate(batch, steps, dx, reps)
         elif a.child == "fit-coupled":
@@ -221,6 +239,7 @@ def main(argv=None):
         else:
             row = child_fit_frozen(a.points, a.fit_batch, reps)
         row["xla_flags"] = os.environ.get("XLA_FLAGS", "")
+        row["cores"] = len(os.sched_getaffinity(0))
         print(json.dumps(row))
         return 0
     if not a.out:
@@ -230,30 +249,41 @@ def main(argv=None):
     out.update(benchmark="grid_devices", definitions=__doc__, batch=batch, steps=steps, dx=dx, repeats=reps,
                fit_points=a.points, fit_batch=a.fit_batch, sources=sources, rows=[], speedup={})
     here = os.path.abspath(__file__)
+    threads = (a.threads or ("default" if a.quick else "default,pinned")).split(",")
+    if any(t not in ("default", "pinned") for t in threads):
+        ap.error(f"--threads: {a.threads!r} (choose from default, pinned)")
+    out["threads"] = threads
     for src in sources:
-        for d in [int(x) for x in a.devices.split(",")]:
-            flags = (os.environ.get("XLA_FLAGS", "") + f" --xla_force_host_platform_device_count={d}").strip()
-            C.log(f"[grid] {src}, {d} device(s): XLA_FLAGS={flags}")
-            la = C.loadavg()
-            rc, so, se, sec = C.run_python([here, "--child", src, "--batch", str(batch), "--steps", str(steps),
-                                            "--dx", repr(dx), "--points", str(a.points), "--fit-batch",
-                                            str(a.fit_batch), "--repeats", str(reps),
-                                            "--coupled-batch", str(a.coupled_batch), "--coupled-dx", repr(a.coupled_dx)],
-                                           env_extra={"XLA_FLAGS": flags, "JAX_PLATFORMS": "cpu"}, timeout=a.timeout)
-            row = dict(id=f"grid-{src}-d{d}", source=src, requested_devices=d, subprocess_s=sec, loadavg_before=la,
-                       loadavg_after=C.loadavg())
-            line = [l for l in so.splitlines() if l.startswith("{")]
-            if rc == 0 and line:
-                row.update(json.loads(line[-1]))
-            else:
-                row.update(finite=False, failure=f"exit {rc}: {C.last_lines(se)}")
-            C.log(f"[grid]   {row.get('evals_per_s')} evals/s, cpu/wall {row.get('cpu_per_wall')} "
-                  f"{row.get('failure', '')}")
-            out["rows"].append(row)
-        r = {row["requested_devices"]: row for row in out["rows"] if row["source"] == src}
-        if 1 in r and 2 in r and r[1].get("evals_per_s") and r[2].get("evals_per_s"):
-            sp = r[2]["evals_per_s"] / r[1]["evals_per_s"]
-            out["speedup"][src] = dict(id=f"grid-{src}-speedup", ratio_2_over_1=sp, target=1.6, meets_target=sp >= 1.6)
+        for th in threads:
+            tag = "" if th == "default" else "-pin"
+            for d in [int(x) for x in a.devices.split(",")]:
+                flags = (os.environ.get("XLA_FLAGS", "") + f" --xla_force_host_platform_device_count={d}").strip()
+                env = {"XLA_FLAGS": flags, "JAX_PLATFORMS": "cpu"}
+                if th == "pinned":
+                    env["DIFFSPH_BENCH_CORES"] = str(d)
+                C.log(f"[grid] {src}, {d} device(s), threads {th}: XLA_FLAGS={flags}")
+                la = C.loadavg()
+                rc, so, se, sec = C.run_python([here, "--child", src, "--batch", str(batch), "--steps", str(steps),
+                                                "--dx", repr(dx), "--points", str(a.points), "--fit-batch",
+                                                str(a.fit_batch), "--repeats", str(reps),
+                                                "--coupled-batch", str(a.coupled_batch), "--coupled-dx", repr(a.coupled_dx)],
+                                               env_extra=env, timeout=a.timeout)
+                row = dict(id=f"grid-{src}{tag}-d{d}", source=src, threads=th, requested_devices=d, subprocess_s=sec,
+                           loadavg_before=la, loadavg_after=C.loadavg())
+                line = [l for l in so.splitlines() if l.startswith("{")]
+                if rc == 0 and line:
+                    row.update(json.loads(line[-1]))
+                else:
+                    row.update(finite=False, failure=f"exit {rc}: {C.last_lines(se)}")
+                C.log(f"[grid]   {row.get('evals_per_s')} evals/s, cpu/wall {row.get('cpu_per_wall')} "
+                      f"{row.get('failure', '')}")
+                out["rows"].append(row)
+            r = {row["requested_devices"]: row for row in out["rows"] if row["source"] == src and row["threads"] == th}
+            if 1 in r and 2 in r and r[1].get("evals_per_s") and r[2].get("evals_per_s"):
+                sp = r[2]["evals_per_s"] / r[1]["evals_per_s"]
+                key = src if th == "default" else f"{src} (cores = devices)"
+                out["speedup"][key] = dict(id=f"grid-{src}{tag}-speedup", ratio_2_over_1=sp, target=1.6,
+                                           meets_target=sp >= 1.6, threads=th)
     out["loadavg_after"] = C.loadavg()
     failed = [row["id"] for row in out["rows"] if not row.get("finite")]
     out["failed"] = failed

@@ -432,12 +432,16 @@ def section_grid(G, current):
     md.append("Fresh subprocesses with `XLA_FLAGS=--xla_force_host_platform_device_count=1` and `=2`; batches sharded "
               "over a 1-D `jax.sharding.Mesh` (`NamedSharding`, `PartitionSpec(\"batch\")`). `cpu/wall` = process "
               "CPU time over wall time of the timed calls (≈ 2 would be a full 2-core split; ≈ 1 or less means the "
-              "shared machine gave the process at most one core). Definitions in `bench_grid_devices.py`.")
+              "shared machine gave the process at most one core). `cores`: all the machine's cores (XLA's default: each "
+              "device runs its large element-wise ops on a pool over all cores, so one device may already use both) or "
+              "the process pinned to as many cores as devices (`os.sched_setaffinity`: the device count is then the only "
+              "parallelism, the scaling of the sharding itself). Definitions in `bench_grid_devices.py`.")
     md.append("")
     rows = G.get("rows", [])
-    md.append(table(["id", "grid", "devices", "points / call", "throughput eval/s", "compile s", "cpu/wall", "load avg",
-                     "status"],
-                    [[anchor(r["id"]), r["source"], r.get("devices", r["requested_devices"]), r.get("points", r.get("batch")),
+    md.append(table(["id", "grid", "cores", "devices", "points / call", "throughput eval/s", "compile s", "cpu/wall",
+                     "load avg", "status"],
+                    [[anchor(r["id"]), r["source"], (f"all ({r.get('cores', '?')})" if r.get("threads", "default") == "default" else f"pinned to {r.get('cores', '?')}"),
+                      r.get("devices", r["requested_devices"]), r.get("points", r.get("batch")),
                       f3(r.get("evals_per_s"), ".4g"), f3(r.get("compile_s")), f3(r.get("cpu_per_wall")),
                       r.get("loadavg_before"), "ok" if r.get("finite") else r.get("failure", "non-finite")] for r in rows]))
     md.append("")
@@ -772,8 +776,11 @@ def write_report(outdir, meta, data, runs):
     m = meta["machine"]
     v = meta["versions"]
     md = ["# diffsph benchmark results", "",
-          f"Produced by **`{meta['command']}`** ({'quick smoke mode: tiny settings, the numbers are not meaningful' if meta['quick'] else 'full run'}), "
+          f"Produced by **`{meta['command']}`** ({'quick smoke mode: tiny settings, the numbers are not meaningful' if meta['quick'] else 'full settings'}), "
           f"started {meta['date']}, {meta.get('total_s', 0):.0f} s in all."
+          + ("" if set(runs) >= {"pareto", "peers", "grid", "verify", "scaling"} else
+             f" **A partial run:** this command measured only {', '.join(runs)}; every other section comes from an "
+             "earlier invocation, named (command, date, load) at the top of that section.")
           + (f" Re-rendered from the same JSON (nothing re-measured) by `{meta['rerendered']['command']}` at "
              f"{meta['rerendered']['date']}." if meta.get("rerendered") else ""), "",
           f"- machine: {m['cpu_model']}, {m['cores']} cores ({m.get('usable_cores')} usable), {m.get('memory_gib')} GiB "
