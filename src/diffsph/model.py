@@ -80,4 +80,3 @@ class Model:
     @property
     def t_end(self) -> float:
         return self.dt * self.n_steps
-

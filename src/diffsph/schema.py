@@ -91,7 +91,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "collision_a": Field("float", 10.0, "collision sound speed a_c [m/s] ('ideal' law)", nonneg),
         "drag_heating": Field("str", "gas", "where drag dissipation goes", choices=("gas", "split")),
         "packing": Field("bool", False, "hard-contact packing constraint for dense clouds (physics.packing): "
-                         "inelastic parcel collisions at the packing fraction, the lost kinetic energy heats the pair"),
+                         "inelastic parcel collisions at the packing fraction, the lost kinetic energy heats the parcels"),
         "packing_fraction": Field("float", 0.55, "packing fraction theta_p at which parcels touch (< theta_cp = 0.6 "
                                   "of the Harris-Crighton law)", frac),
     },
@@ -160,4 +160,3 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "checkpoint": Field("str", "step", "reverse-mode rematerialisation", choices=("none", "step")),
     },
 }
-
