@@ -32,7 +32,7 @@ perfect split reads ~2 for D = 2, and a value near 1 means the process could onl
 (the machine was shared) -- then no split can reach 2x. Target: D=2 / D=1 >= 1.6.
 
 Threads (``--threads``). By default XLA:CPU runs each device's large element-wise ops on a thread pool
-over all cores, so on this 2-core host *one* device of the frozen grid already uses ~1.5 cores and
+over all cores, so on this 2-core host *one* device of the frozen grid already uses 1.5-1.8 cores and
 two devices can add only what is left. ``--threads default,pinned`` measures every source twice: with
 XLA's default threading (rows ``grid-SRC-dD``) and with the process confined to D cores for D devices
 (``os.sched_setaffinity`` in the child before JAX starts; rows ``grid-SRC-pin-dD``), where the device
