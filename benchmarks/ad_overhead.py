@@ -15,6 +15,10 @@ after a compile call; ratios are taken in the same process, one after the other.
 Configurations: ``gas`` (exp6), ``gas+cloud`` (exp6_inert), ``gas+cloud+burn`` (exp6_inert with the
 O&H model, smooth ignition), ``gsph.rates``.
 
+With ``XLA_FLAGS=--xla_disable_hlo_passes=fusion`` the same loops run without XLA's fusion pass: the
+derivative/primal ratios then show what the derivative arithmetic itself costs (the JSON records the
+flags).
+
 Usage: ``python benchmarks/ad_overhead.py --out benchmarks/results/ad_overhead.json [--dx 8e-3]``
 """
 from __future__ import annotations
@@ -73,7 +77,8 @@ def main(argv=None):
     from diffsph.scenes import build
 
     out = C.header(False)
-    out.update(benchmark="ad_overhead", definitions=__doc__, dx=a.dx, steps=a.steps, repeats=a.repeats, rows=[])
+    out.update(benchmark="ad_overhead", definitions=__doc__, dx=a.dx, steps=a.steps, repeats=a.repeats,
+               xla_flags=os.environ.get("XLA_FLAGS", ""), rows=[])
     scenes = {"gas": ("exp6", []), "gas+cloud": ("exp6_inert", []),
               "gas+cloud+burn": ("exp6_inert", ["burn.model=oh", "burn.ignition=smooth"])}
     for label, (scene, ov) in scenes.items():
