@@ -34,6 +34,7 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import jax
 import jax.numpy as jnp
 
 from . import boundary as bnd
@@ -90,7 +91,28 @@ def interface_solver(rL, vL, pL, cL, rR, vR, pR, cR, gamma, iters=3):
     return jnp.maximum(ps, 0.0), vs, jnp.maximum(ZL / rL, ZR / rR)
 
 
-def rates(xf, v, u, m, theta, gm, bc, x_min, x_max, second_order=True) -> GSPHRates:
+def _materialised(fn, args, probe):
+    """``fn(args)``, computed once: inside a ``lax.cond`` whose two branches are both ``fn`` and whose
+    predicate (``all(probe == probe)``, false only if ``probe`` holds a NaN) XLA cannot fold.
+
+    Why: the pair states and the interface solver are one long element-wise chain with five consumers
+    (force, work, face velocity, divergence, signal speed) of different shapes. XLA:CPU fuses a cheap
+    producer into every consumer, so without a boundary the whole chain was computed 4 times per step in
+    the primal and 8 times (in ~6x larger fused bodies) in its JVP: the JVP of a gas step cost 24-35x the
+    primal and the checkpointed adjoint 12-14x, although the derivative arithmetic itself costs 2-4x
+    (measured with fusion disabled; ``benchmarks/ad_overhead.py``). ``jax.lax.optimization_barrier`` does
+    not help: XLA:CPU removes it before fusion. A conditional is a real boundary: its outputs are
+    materialised once. Same arithmetic, same results. Under ``vmap`` a batched predicate would turn the
+    cond into a select of both branches (measured: the vmapped central-difference Jacobian 21 % slower),
+    so the integrator passes the time t, which a batch over parameters shares.
+    """
+    return jax.lax.cond(jnp.all(probe == probe), fn, fn, args)
+
+
+def rates(xf, v, u, m, theta, gm, bc, x_min, x_max, second_order=True, probe=None) -> GSPHRates:
+    """Pair forces, work and face velocities (module docstring). ``probe``: a traced scalar that is the
+    same for every member of a ``vmap`` batch over parameters (the integrator passes the time t); it
+    keeps :func:`_materialised`'s predicate unbatched there (default: the left pair densities)."""
     G, N = gm.K + 1, v.shape[0]
     gamma = gm.gamma
     xc, Vp, fp = centres_volumes(xf, G, bc, x_min, x_max)  # padded centres/volumes (N+2G,)
@@ -125,7 +147,8 @@ def rates(xf, v, u, m, theta, gm, bc, x_min, x_max, second_order=True) -> GSPHRa
     pL, pR = jnp.where(okr, pL, p0L), jnp.where(okr, pR, p0R)
     cL = jnp.sqrt(gamma * jnp.abs(pL / rL))
     cR = jnp.sqrt(gamma * jnp.abs(pR / rR))
-    ps, vs, zs = interface_solver(rL, vL, pL, cL, rR, vR, pR, cR, gamma)
+    ps, vs, zs = _materialised(lambda a: interface_solver(*a, gamma), (rL, vL, pL, cL, rR, vR, pR, cR),
+                               rL if probe is None else probe)
     th = 0.5 * (thp[i0:i1] + thp[i0 + 1 : i1 + 1])
     f = th * ps
     F = f[:-1] - f[1:]

@@ -71,12 +71,13 @@ def gas_half(g: Gas, mem: Memory, model, half):
     return Gas(x, g.v + half * mem.ag, g.u + half * mem.dug, g.m, xf)
 
 
-def gas_rates(gh: Gas, theta, geom, model):
+def gas_rates(gh: Gas, theta, geom, model, probe=None):
     gm = model.gas
     if gm.scheme == "gsph":
         from . import gsph
 
-        return gsph.rates(gh.xf, gh.v, gh.u, gh.m, theta, gm, model.bc, model.x_min, model.x_max, gm.second_order)
+        return gsph.rates(gh.xf, gh.v, gh.u, gh.m, theta, gm, model.bc, model.x_min, model.x_max, gm.second_order,
+                          probe)
     return gasmod.rates(gh.x, gh.v, gh.u, gh.m, theta, geom, gm, model.bc, model.x_min, model.x_max)
 
 
@@ -106,7 +107,7 @@ def step(state: State, params, model) -> State:
     geom = gasmod.geometry(gh.x, gm, bc, x0, x1, gh.xf)
     half_state = state._replace(gas=gh, dust=dh)
     theta, cg = _gas_theta(half_state, model, geom)
-    r = gas_rates(gh, theta, geom, model)
+    r = gas_rates(gh, theta, geom, model, state.t)
 
     v_new = g.v + dt * r.F / g.m
     vf = r.vface if gm.scheme == "gsph" else None
