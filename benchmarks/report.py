@@ -573,7 +573,10 @@ def section_fit(resdir, repo_results, fit_costs):
     if fit_costs:
         name, d, cur = fit_costs
         md.append(f"- coupled-mode derivative/forward ratios, peak memory and grid/batch throughput from the fitting issue's "
-                  f"`benchmarks/fit_bench.py`: `results/{name}` ({'run by this command' if cur else 'an earlier run at ' + str(d.get('date'))}).")
+                  f"`benchmarks/fit_bench.py`: `results/{name}` ({'run by this command' if cur else 'an earlier run at ' + str(d.get('date'))}"
+                  f"{', command `' + str(d.get('command')) + '`' if not cur else ''})"
+                  + (f"; its parts {', '.join(d['kept_from_earlier_run'])} were kept from the run before that one "
+                     "(same script, not re-measured)." if d.get("kept_from_earlier_run") else "."))
         md += _fit_costs_table(d)
     md.append("")
     return md
