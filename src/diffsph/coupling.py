@@ -298,8 +298,8 @@ def exchange_step(state, gh: Gas, dh: Dust, geom, cg: CloudGeom, r, v_new_gas, p
         vd_c, q_c, xd_new, pack_ok = pack(d.x, d.v, vd_new, d.m, dm.rho_mat, dm.packing_fraction, dt, *walls)
         T_new = T_new + safe_div(q_c, d.m * dm.c_d)
         # the predictor memory sees the constrained rates (dt = 0, the start-up evaluation: no change)
-        ad = ad + jnp.where(dt > 0, (vd_c - vd_new) / jnp.where(dt > 0, dt, 1.0), 0.0)
-        new_mem_rates = new_mem_rates[:2] + (ad, new_mem_rates[3])
+        if dt > 0:
+            new_mem_rates = new_mem_rates[:2] + (ad + (vd_c - vd_new) / dt, new_mem_rates[3])
         vd_new = vd_c
     # elastic reflection of cloud particles at walls; periodic: wrap into [x_min, x_max)
     if bc == "periodic":

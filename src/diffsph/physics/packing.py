@@ -102,6 +102,13 @@ def isotonic(val, w, pinned, cut):
     return f, joined
 
 
+def _blocks(joined):
+    """(block id, block size) of each item from the (n-1,) joined flags of neighbour pairs."""
+    seg = jnp.concatenate([jnp.zeros(1, jnp.int32), jnp.cumsum(~joined).astype(jnp.int32)])
+    n = seg.shape[0]
+    return seg, jax.ops.segment_sum(jnp.ones(n, jnp.int32), seg, n)[seg]
+
+
 def _ghosts(a, left, right):
     return jnp.concatenate([jnp.full(1, left, a.dtype), a, jnp.full(1, right, a.dtype)])
 
@@ -110,8 +117,8 @@ def pack(x, v_old, v_new, m, rho_mat, theta_p, dt, x_min, x_max):
     """Apply the packing constraint (module docstring).
 
     Args: x (M,) sorted positions at t^n; v_old, v_new (M,) velocities at t^n and after the explicit
-    step; m (M,) masses [kg/m^2]; rho_mat [kg/m^3]; theta_p packing fraction; dt [s] (> 0, or 0 for
-    the start-up evaluation: then nothing moves); walls x_min, x_max [m] (None: no wall that side).
+    step; m (M,) masses [kg/m^2]; rho_mat [kg/m^3]; theta_p packing fraction; dt [s] (static float,
+    ``model.dt``: > 0, or 0 for the start-up evaluation, where no velocity changes); walls x_min, x_max [m] (None: no wall that side).
 
     Returns (v (M,) constrained velocities, q (M,) heat added to each parcel [J/m^2] (the kinetic
     energy lost, shared in proportion to mass within each block; walls take the momentum of what
@@ -129,16 +136,14 @@ def pack(x, v_old, v_new, m, rho_mat, theta_p, dt, x_min, x_max):
     exists = real[:-1] & real[1:]
     # velocities: v_{j+1} - v_j >= c' = min(c, 0)
     gap = xg[1:] - xg[:-1]
-    safe_dt = jnp.where(dt > 0, dt, 1.0)
-    c = 2.0 * (s - gap) / safe_dt - (vo[1:] - vo[:-1])
+    c = 2.0 * (s - gap) / (dt if dt > 0 else 1.0) - (vo[1:] - vo[:-1])
     vmax = jnp.max(jnp.abs(v0)) + jnp.max(jnp.abs(vo))
-    cut = ~exists | (c < -2.5 * vmax) | (dt <= 0)
+    cut = ~exists | (c < -2.5 * vmax) | (not dt > 0)
     cc = jnp.where(cut, 0.0, jnp.minimum(c, 0.0))
     C = jnp.concatenate([jnp.zeros(1, x.dtype), jnp.cumsum(cc)])
     f, joined = isotonic(v0 - C, mg, pinned, cut)
-    seg = jnp.concatenate([jnp.zeros(1, jnp.int32), jnp.cumsum(~joined).astype(jnp.int32)])
+    seg, size = _blocks(joined)
     n = v0.shape[0]
-    size = jax.ops.segment_sum(jnp.ones_like(v0), seg, n)[seg]
     v = jnp.where((size > 1) & ~pinned, f + C, v0)
     dK = jax.ops.segment_sum(0.5 * mg * (v0 * v0 - v * v), seg, n)
     Mb = jax.ops.segment_sum(mg, seg, n)
@@ -148,8 +153,7 @@ def pack(x, v_old, v_new, m, rho_mat, theta_p, dt, x_min, x_max):
     xp = xg + 0.5 * dt * (vo + v)
     cut_x = ~exists
     y, joined_x = isotonic(xp - S, mg, pinned, cut_x)
-    seg_x = jnp.concatenate([jnp.zeros(1, jnp.int32), jnp.cumsum(~joined_x).astype(jnp.int32)])
-    size_x = jax.ops.segment_sum(jnp.ones_like(v0), seg_x, n)[seg_x]
+    _, size_x = _blocks(joined_x)
     xn = jnp.where((size_x > 1) & ~pinned, y + S, xp)
     tol = 64 * jnp.finfo(x.dtype).eps * (jnp.max(jnp.abs(xg)) + 1.0)
     ok = jnp.all(~exists | (xn[1:] - xn[:-1] >= s - tol))
