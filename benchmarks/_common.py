@@ -235,6 +235,21 @@ def lm_vs_nelder_mead(prob, max_lm=200, max_nm=20000, rel=1e-6):
     nm_wall = time.perf_counter() - t0
     hit = np.nonzero(np.minimum.accumulate(np.asarray(trace)) <= target)[0]
     reach = int(hit[0]) + 1 if hit.size else None
+    # measured cost of one Jacobian in residual runs (the same jitted functions LM called; median of 21)
+    from diffsph.fit.optimize import _problem
+
+    pr = _problem(r, True, "fwd", True)
+    zj = jnp.asarray(z0)
+    t_res = median(timed(lambda: jax.block_until_ready(pr.residual(zj, data)), 21)[1])
+    t_jac = median(timed(lambda: jax.block_until_ready(pr.res_jac(zj, data)), 21)[1])
+    jac_cost = t_jac / t_res
+    # evaluations up to the iterate that reached the target, re-priced: residuals 1, Jacobians jac_cost
+    nominal_per_jac = 1 + prob.space.size
+    lm_reach_measured = None
+    if lm_reach == res.forward_evals:
+        lm_reach_measured = res.n_residual + res.n_jacobian * jac_cost
+    elif res.n_residual == 0:  # speculative LM without rejections: every evaluation was a Jacobian
+        lm_reach_measured = lm_reach / nominal_per_jac * jac_cost
     return dict(p=prob.space.size,
                 lm=dict(loss=res.loss, iterations=res.iterations, forward_evals=res.forward_evals,
                         evals_to_reach=lm_reach, n_residual=res.n_residual, n_jacobian=res.n_jacobian,
@@ -243,4 +258,10 @@ def lm_vs_nelder_mead(prob, max_lm=200, max_nm=20000, rel=1e-6):
                                  wall_s_to_reach=nm_wall * reach / len(trace) if reach else None,
                                  theta=np.asarray(prob.space.theta_of(nm.x)).tolist(), message=str(nm.message)),
                 ratio_evals_to_reach=(reach / lm_reach) if reach else None,
-                ratio_evals_total=nm.nfev / res.forward_evals)
+                ratio_evals_total=nm.nfev / res.forward_evals,
+                measured_cost=dict(residual_s=t_res, jacobian_s=t_jac, jacobian_in_residuals=jac_cost,
+                                   nominal_jacobian=nominal_per_jac, lm_evals_to_reach=lm_reach_measured,
+                                   ratio_evals_to_reach=(reach / lm_reach_measured)
+                                   if (reach and lm_reach_measured) else None,
+                                   note="nominal counting prices a forward-mode Jacobian at 1 + p residual "
+                                        "runs; this prices it at its measured wall time (frozen mode)"))

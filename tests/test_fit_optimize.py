@@ -113,6 +113,16 @@ def test_methods_agree_and_counting(dataset):
     for method in ("optx-lm", "lbfgs", "lm"):
         np.testing.assert_allclose(out[method].theta, ref.theta, rtol=1e-6)
         np.testing.assert_allclose(out[method].loss, ref.loss, rtol=1e-9)
+    # the speculative Jacobian changes what is paid, never where the fit goes: the same iterates,
+    # and one residual run saved per accepted step (here every step is accepted)
+    SIM["calls"] = 0
+    lazy = minimize("lm", toy_residual, SPACE.z0(), args=args, space=SPACE,
+                    options=dict(speculate=False))
+    assert SIM["calls"] == lazy.n_residual + lazy.n_jacobian
+    np.testing.assert_array_equal(lazy.history, ref.history)
+    np.testing.assert_array_equal(lazy.z, ref.z)
+    assert ref.n_residual == 0 and lazy.n_residual == lazy.iterations
+    assert lazy.forward_evals - ref.forward_evals == lazy.iterations
     # Adam with a constant step only hovers near the optimum
     assert out["adam"].reason in ("stalled", "max_iter") and not out["adam"].converged
     assert out["adam"].loss < 1.01 * ref.loss
@@ -144,11 +154,15 @@ def test_ctrl_c_returns_best_so_far(dataset, method):
     np.testing.assert_allclose(r.theta, SPACE.theta_of(r.z))
 
 
-@pytest.mark.parametrize("method,after", [("lm", 6), ("lm", 9), ("lbfgs", 3), ("adam", 5)])
-def test_nan_returns_best_so_far(dataset, method, after):
+@pytest.mark.parametrize("method,after,options", [
+    ("lm", 3, {}), ("lm", 6, {}),                 # NaN at a speculative trial (residual + Jacobian)
+    ("lm", 6, {"speculate": False}),              # NaN at a residual-only trial
+    ("lm", 9, {"speculate": False}),              # NaN at the Jacobian of an accepted point
+    ("lbfgs", 3, None), ("adam", 5, None)])
+def test_nan_returns_best_so_far(dataset, method, after, options):
     args, _, _ = dataset
     SIM["nan_after"] = after
-    r = minimize(method, toy_residual, SPACE.z0(), args=args, space=SPACE)
+    r = minimize(method, toy_residual, SPACE.z0(), args=args, space=SPACE, options=options)
     assert r.reason == "nonfinite" and not r.converged
     assert math.isfinite(r.loss) and r.loss == np.nanmin(r.history)
     assert r.loss <= r.history[0]

@@ -45,6 +45,7 @@ import numpy as np
 from . import boundary as bnd
 from . import gas as gasmod
 from .kernels import get_kernel
+from .materialise import materialised
 from .physics import drag as dragmod
 from .physics import heat as heatmod
 from .physics import radiation as radmod
@@ -109,7 +110,19 @@ def _cloud_self(d: Dust, dm, model):
     return rho_hat, h, ok, xp, hp
 
 
-def cloud_geometry(g: Gas, d: Dust, geom, model) -> CloudGeom:
+def cloud_geometry(g: Gas, d: Dust, geom, model, probe=None) -> CloudGeom:
+    """Cross-phase windows, interpolation weights and volume fractions (:class:`CloudGeom`).
+
+    ``probe`` (the integrator passes the time t): compute it behind a
+    :func:`~diffsph.materialise.materialised` boundary. The window weights ``w`` (M, W) and the
+    kernel values behind ``theta_d_gas`` feed six interpolations and the exchange's scatter back to
+    the gas; without the boundary XLA:CPU re-evaluated the kernel on the windows inside each of them
+    (in the JVP of a coupled step ~10 copies, a quarter of the step's fused instructions).
+    """
+    return materialised(lambda a: _cloud_geometry(*a, model), (g, d, geom), probe)
+
+
+def _cloud_geometry(g: Gas, d: Dust, geom, model) -> CloudGeom:
     dm = model.dust
     N, W = g.x.shape[0], dm.window
     ker = get_kernel(model.gas.kernel)
@@ -131,11 +144,12 @@ def cloud_geometry(g: Gas, d: Dust, geom, model) -> CloudGeom:
         out_l = jnp.where(lo >= 0, jnp.abs(d.x - g.x[jnp.maximum(lo, 0)]) >= ker.support * geom.h[jnp.maximum(lo, 0)], True)
         out_r = jnp.where(hi < N, jnp.abs(g.x[jnp.minimum(hi, N - 1)] - d.x) >= ker.support * geom.h[jnp.minimum(hi, N - 1)], True)
     Vb = 1.0 / geom.n[idx]
-    k = Vb * ker.w(d.x[:, None] - xb, hb)
+    kw = ker.w(d.x[:, None] - xb, hb)  # (M, W); W is even in x, so one evaluation serves both uses
+    k = Vb * kw
     norm = jnp.sum(k, axis=1, keepdims=True)
     w = jnp.where(norm > 0, k / jnp.where(norm > 0, norm, 1.0), 0.0)
     vol = d.m / dm.rho_mat
-    theta_gas = jnp.zeros_like(g.x).at[idx].add(vol[:, None] * ker.w(xb - d.x[:, None], hb))
+    theta_gas = jnp.zeros_like(g.x).at[idx].add(vol[:, None] * kw)
     rho_hat_d, h_d, ok_d, _, _ = _cloud_self(d, dm, model)
     return CloudGeom(idx, w, theta_gas, rho_hat_d / dm.rho_mat, rho_hat_d, h_d, out_l & out_r, ok_d)
 
@@ -226,16 +240,20 @@ def burn_rate(d: Dust, ga: GasAt, cg: CloudGeom, Re, params, model):
     return k, g_new
 
 
-def exchange_step(state, gh: Gas, dh: Dust, geom, cg: CloudGeom, r, v_new_gas, params, model):
-    """The two-phase part of :func:`diffsph.integrator.step` (see the module docstring)."""
+def _parcel_exchange(gh: Gas, dh: Dust, d: Dust, g: Gas, cg: CloudGeom, rho, p, F, params, model):
+    """The per-parcel part of :func:`exchange_step`: ``(Idot, Qdot, a_d, Sc, burn)``.
+
+    Idot [kg m/s^2] and Qdot [W] are the momentum and heat each parcel receives over the step (as
+    rates: the analytic relaxation over dt, eqs. in the module docstring), a_d the non-drag parcel
+    acceleration (collisions), Sc the collision work shares (or None) and burn ``(k, g_new)`` (or None).
+    """
     dm, gm, dt = model.dust, model.gas, model.dt
-    g, d = state.gas, state.dust
-    bc, x0, x1 = model.bc, model.x_min, model.x_max
-    ga = gas_at(cg, r.rho, gh.v, gh.u, r.p, 1.0 - cg.theta_d_gas, model)
+    ga = gas_at(cg, rho, gh.v, gh.u, p, 1.0 - cg.theta_d_gas, model)
     r_s, r_T, Re, dia = relaxation_rates(dh, ga, cg, model)
     eps = cg.rho_hat_d / ga.rho_hat
     # non-drag accelerations: gas pair forces (interpolated) and collisions
-    a_gas = r.F / g.m
+    a_gas = F / g.m
+    Sc = None
     if dm.collision:
         Fc, Sc = collision_forces(dh, cg, model)
         a_d = safe_div(Fc, d.m)
@@ -261,6 +279,21 @@ def exchange_step(state, gh: Gas, dh: Dust, geom, cg: CloudGeom, r, v_new_gas, p
     lamT = r_H * (1.0 + eps * dm.c_d / cv)
     dT0 = it(g.u) / cv - d.T
     Qdot = d.m * dm.c_d * r_H * dT0 * _E(lamT * dt)
+    burn = burn_rate(dh, ga, cg, Re, params, model) if model.burn is not None else None
+    return Idot, Qdot, a_d, Sc, burn
+
+
+def exchange_step(state, gh: Gas, dh: Dust, geom, cg: CloudGeom, r, v_new_gas, params, model):
+    """The two-phase part of :func:`diffsph.integrator.step` (see the module docstring)."""
+    dm, gm, dt = model.dust, model.gas, model.dt
+    g, d = state.gas, state.dust
+    bc, x0, x1 = model.bc, model.x_min, model.x_max
+    # everything on the parcels (interpolated gas state, relaxation and burn rates, the momentum and
+    # heat each parcel exchanges) is one long chain whose outputs feed the scatters back to the gas and
+    # the parcel updates: computed once, behind a fusion boundary (diffsph.materialise; in the JVP of a
+    # coupled step XLA:CPU otherwise re-derived it inside several consumers)
+    Idot, Qdot, a_d, Sc, burn = materialised(
+        lambda a: _parcel_exchange(*a, model), (gh, dh, d, g, cg, r.rho, r.p, r.F, params), state.t)
     scatter = lambda q: jnp.zeros_like(g.x).at[cg.idx].add(cg.w * q[:, None])
     # velocities
     ag = r.F / g.m - scatter(Idot) / g.m
@@ -310,7 +343,7 @@ def exchange_step(state, gh: Gas, dh: Dust, geom, cg: CloudGeom, r, v_new_gas, p
         vd_new = jnp.where(over | under, -vd_new, vd_new)
     m_g, m_d, g_new = g.m, d.m, d.g
     if model.burn is not None:
-        k, g_new = burn_rate(dh, ga, cg, Re, params, model)
+        k, g_new = burn
         dmass = d.m * -jnp.expm1(-k * dt)  # in [0, m]: no negative mass
         M_b = scatter(dmass)
         P_b = scatter(dmass * vd_new)

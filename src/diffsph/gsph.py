@@ -38,6 +38,7 @@ import jax
 import jax.numpy as jnp
 
 from . import boundary as bnd
+from .materialise import materialised
 
 
 class GSPHRates(NamedTuple):
@@ -91,28 +92,11 @@ def interface_solver(rL, vL, pL, cL, rR, vR, pR, cR, gamma, iters=3):
     return jnp.maximum(ps, 0.0), vs, jnp.maximum(ZL / rL, ZR / rR)
 
 
-def _materialised(fn, args, probe):
-    """``fn(args)``, computed once: inside a ``lax.cond`` whose two branches are both ``fn`` and whose
-    predicate (``all(probe == probe)``, false only if ``probe`` holds a NaN) XLA cannot fold.
-
-    Why: the pair states and the interface solver are one long element-wise chain with five consumers
-    (force, work, face velocity, divergence, signal speed) of different shapes. XLA:CPU fuses a cheap
-    producer into every consumer, so without a boundary the whole chain was computed 4 times per step in
-    the primal and 8 times (in ~6x larger fused bodies) in its JVP: the JVP of a gas step cost 24-35x the
-    primal and the checkpointed adjoint 12-14x, although the derivative arithmetic itself costs 2-4x
-    (measured with fusion disabled; ``benchmarks/ad_overhead.py``). ``jax.lax.optimization_barrier`` does
-    not help: XLA:CPU removes it before fusion. A conditional is a real boundary: its outputs are
-    materialised once. Same arithmetic, same results. Under ``vmap`` a batched predicate would turn the
-    cond into a select of both branches (measured: the vmapped central-difference Jacobian 21 % slower),
-    so the integrator passes the time t, which a batch over parameters shares.
-    """
-    return jax.lax.cond(jnp.all(probe == probe), fn, fn, args)
-
-
 def rates(xf, v, u, m, theta, gm, bc, x_min, x_max, second_order=True, probe=None) -> GSPHRates:
     """Pair forces, work and face velocities (module docstring). ``probe``: a traced scalar that is the
     same for every member of a ``vmap`` batch over parameters (the integrator passes the time t); it
-    keeps :func:`_materialised`'s predicate unbatched there (default: the left pair densities)."""
+    keeps :func:`diffsph.materialise.materialised`'s predicate unbatched there (default: the left pair
+    densities)."""
     G, N = gm.K + 1, v.shape[0]
     gamma = gm.gamma
     xc, Vp, fp = centres_volumes(xf, G, bc, x_min, x_max)  # padded centres/volumes (N+2G,)
@@ -120,35 +104,48 @@ def rates(xf, v, u, m, theta, gm, bc, x_min, x_max, second_order=True, probe=Non
     mp, up, vp, thp = P(m), P(u), P(v, "v"), P(theta)
     rp = mp / (Vp * thp)
     pp = (gamma - 1.0) * rp * up
-    d = xc[1:] - xc[:-1]
-
-    def slopes(q):
-        dq = (q[1:] - q[:-1]) / d
-        s = _vanleer(dq[:-1], dq[1:])
-        z = jnp.zeros(1, q.dtype)
-        return jnp.concatenate([z, s, z])
-
-    if second_order:
-        sr, sv, sp = slopes(rp), slopes(vp), slopes(pp)
-    else:
-        sr = sv = sp = jnp.zeros_like(rp)
-    # faces between padded cells i and i+1 for i = G-1 .. G+N-1 (N+1 faces; face i+1 in fp)
     i0, i1 = G - 1, G + N
-    X = fp[i0 + 1 : i1 + 1]
-    hL = X - xc[i0:i1]
-    hR = xc[i0 + 1 : i1 + 1] - X
-    r0L, r0R = rp[i0:i1], rp[i0 + 1 : i1 + 1]
-    p0L, p0R = pp[i0:i1], pp[i0 + 1 : i1 + 1]
-    rL, rR = r0L + sr[i0:i1] * hL, r0R - sr[i0 + 1 : i1 + 1] * hR
-    pL, pR = p0L + sp[i0:i1] * hL, p0R - sp[i0 + 1 : i1 + 1] * hR
-    vL, vR = vp[i0:i1] + sv[i0:i1] * hL, vp[i0 + 1 : i1 + 1] - sv[i0 + 1 : i1 + 1] * hR
-    okr = (rL > 0) & (rR > 0) & (pL > 0) & (pR > 0)
-    rL, rR = jnp.where(okr, rL, r0L), jnp.where(okr, rR, r0R)
-    pL, pR = jnp.where(okr, pL, p0L), jnp.where(okr, pR, p0R)
-    cL = jnp.sqrt(gamma * jnp.abs(pL / rL))
-    cR = jnp.sqrt(gamma * jnp.abs(pR / rR))
-    ps, vs, zs = _materialised(lambda a: interface_solver(*a, gamma), (rL, vL, pL, cL, rR, vR, pR, cR),
-                               rL if probe is None else probe)
+
+    def states(a):
+        """MUSCL pair states at the N + 1 faces (between padded cells i, i+1, i = G-1 .. G+N-1; face
+        i+1 in fp): (rho, v, p, c) left and right."""
+        rp, vp, pp, xc, fp = a
+        d = xc[1:] - xc[:-1]
+
+        def slopes(q):
+            dq = (q[1:] - q[:-1]) / d
+            s = _vanleer(dq[:-1], dq[1:])
+            z = jnp.zeros(1, q.dtype)
+            return jnp.concatenate([z, s, z])
+
+        if second_order:
+            sr, sv, sp = slopes(rp), slopes(vp), slopes(pp)
+        else:
+            sr = sv = sp = jnp.zeros_like(rp)
+        X = fp[i0 + 1 : i1 + 1]
+        hL = X - xc[i0:i1]
+        hR = xc[i0 + 1 : i1 + 1] - X
+        r0L, r0R = rp[i0:i1], rp[i0 + 1 : i1 + 1]
+        p0L, p0R = pp[i0:i1], pp[i0 + 1 : i1 + 1]
+        rL, rR = r0L + sr[i0:i1] * hL, r0R - sr[i0 + 1 : i1 + 1] * hR
+        pL, pR = p0L + sp[i0:i1] * hL, p0R - sp[i0 + 1 : i1 + 1] * hR
+        vL, vR = vp[i0:i1] + sv[i0:i1] * hL, vp[i0 + 1 : i1 + 1] - sv[i0 + 1 : i1 + 1] * hR
+        okr = (rL > 0) & (rR > 0) & (pL > 0) & (pR > 0)
+        rL, rR = jnp.where(okr, rL, r0L), jnp.where(okr, rR, r0R)
+        pL, pR = jnp.where(okr, pL, p0L), jnp.where(okr, pR, p0R)
+        cL = jnp.sqrt(gamma * jnp.abs(pL / rL))
+        cR = jnp.sqrt(gamma * jnp.abs(pR / rR))
+        return rL, vL, pL, cL, rR, vR, pR, cR
+
+    # two boundaries (diffsph.materialise): the pair states feed the solver's eight operands, and the
+    # solver (one long element-wise chain) has five consumers (force, work, face velocity, divergence,
+    # signal speed). Without them XLA:CPU computed the solver 4 times per step in the primal and 8
+    # times (in ~6x larger bodies) in the JVP, and the slopes once per pair state; with one boundary
+    # around both, the duplication moved inside it (one JVP of the coupled exp6 residual at dx = 8 mm,
+    # single calls: 5.6 s with one boundary around both, 4.6 s with the solver's alone, 3.8 s with two)
+    probe = rp[G] if probe is None else probe
+    pair = materialised(states, (rp, vp, pp, xc, fp), probe)
+    ps, vs, zs = materialised(lambda a: interface_solver(*a, gamma), pair, probe)
     th = 0.5 * (thp[i0:i1] + thp[i0 + 1 : i1 + 1])
     f = th * ps
     F = f[:-1] - f[1:]

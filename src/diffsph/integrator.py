@@ -37,7 +37,7 @@ def _gas_theta(state, model, geom):
         return jnp.ones_like(state.gas.x), None
     from .coupling import cloud_geometry
 
-    cg = cloud_geometry(state.gas, state.dust, geom, model)
+    cg = cloud_geometry(state.gas, state.dust, geom, model, state.t)
     return 1.0 - cg.theta_d_gas, cg
 
 

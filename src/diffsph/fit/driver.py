@@ -161,8 +161,10 @@ class Problem:
         Both use the block structure of a joint fit: experiment k's residuals depend only on the shared
         coordinates and its own, so only those columns are computed.
 
-        * ``jvp``: one ``jax.jvp`` per relevant parameter in one jitted call (not batched with
-          ``vmap``: on XLA CPU batched tangents of the stepper cost more, docs/fitting.md);
+        * ``jvp``: one ``jax.jvp`` per relevant parameter in one jitted call, each with its own primal
+          pass (an alternative to ``fwd``, whose ``vmap``-batched tangents share one primal pass and,
+          since the stepper's fusion boundaries (:mod:`diffsph.materialise`), cost less:
+          docs/fitting.md);
         * ``fd``: central differences with step ``fd_step * |theta_i|`` in each physical parameter
           (mapped to z through the transform), the 2 p_k perturbed runs of experiment k as one
           ``vmap`` batch.  The step sets the scale of the slope: the coupled loss is piecewise smooth
@@ -242,7 +244,7 @@ def _options(method, s):
     if method == "adam":
         return {"learning_rate": s["learning_rate"]}
     if method == "lm":
-        return {"lambda0": s["lambda0"]}
+        return {"lambda0": s["lambda0"], "speculate": s["speculate"]}
     return {}
 
 

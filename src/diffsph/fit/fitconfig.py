@@ -34,6 +34,9 @@ Layout (every key but the experiments' ``name``/``scene``/``curve`` has a defaul
     jac = "fwd"                  # fwd (jax.jacfwd) | jvp (one jax.jvp per parameter) | rev (jax.jacrev)
                                  # | fd (central differences, one vmapped batch; fd_step = 1e-3 relative)
     learning_rate = 0.05         # adam only
+    lambda0 = 1.0                # lm only: initial damping, relative to the column scaling
+    speculate = true             # lm only: after an accepted step, evaluate the next trial with its
+                                 # Jacobian (saves one residual run per accepted step; same iterates)
 
     [polish]                     # the coupled stage of mode = "frozen+coupled"
     method = "lm"
@@ -115,6 +118,8 @@ def _opt_keys(max_iter, tol, gtol):
         "fd_step": Key("float", 1e-3, "jac = fd: step relative to each parameter's value", _pos),
         "learning_rate": Key("float", 0.05, "adam learning rate", _pos),
         "lambda0": Key("float", 1.0, "LM initial damping (relative)", _pos),
+        "speculate": Key("bool", True, "LM: evaluate a trial after an accepted step with its Jacobian "
+                         "(saves the residual run an accepted step would repeat; same iterates)"),
     }
 
 

@@ -26,6 +26,12 @@ Methods (``minimize(method, ...)``)
     (relative to ``D``; smaller values take Gauss--Newton-like first steps
     that sent 2-3 of 13 starts of the 4-parameter toy into other basins, see
     docs/fitting.md).  Gauss--Newton is the ``lambda -> 0`` limit.
+    Speculative Jacobian (option ``speculate``, default True): after an
+    accepted step (and at the first trial) the trial point is evaluated
+    together with its Jacobian -- the Jacobian's primal pass is the residual
+    -- so an accepted step costs ``1 + p`` instead of ``1 + (1 + p)``; after
+    a rejected or non-finite trial the next trial is a residual alone.  The
+    iterates are the same with and without it.
 ``"optx-lm"``
     ``optimistix.LevenbergMarquardt`` (classical trust region), stepped one
     ``step`` at a time through the same driver.  Needs the optional
@@ -442,16 +448,27 @@ def _run_lm(prob, run, z, args, tol, gtol, max_iter, opt):
         return done
     n_bad = 0
     dtype = jnp.asarray(z).dtype
+    speculate = bool(opt.get("speculate", True))
+    last_accepted = True
     while run.it < max_iter:
         h = model.step(lam)
         pred = model.predicted(h)
         z_try = zc + h
-        r_try, aux_try = prob.residual(jnp.asarray(z_try, dtype), args)
-        run.count_residual()
+        J_try = None
+        if speculate and last_accepted:
+            # after an accepted step the next is usually accepted too: evaluate the residual
+            # together with its Jacobian (the Jacobian's primal pass *is* the residual), saving
+            # the separate residual run an accepted step would otherwise cost
+            J_try, (r_try, aux_try) = prob.res_jac(jnp.asarray(z_try, dtype), args)
+            run.count_jacobian(np.shape(J_try)[0])
+        else:
+            r_try, aux_try = prob.residual(jnp.asarray(z_try, dtype), args)
+            run.count_residual()
         r_try = np.asarray(r_try, dtype=np.float64)
         F_try = 0.5 * float(r_try @ r_try)
         if not math.isfinite(F_try):
             n_bad += 1
+            last_accepted = False
             lam *= nu
             nu *= 2.0
             run.state.update({"lambda": lam, "nu": nu})
@@ -463,12 +480,14 @@ def _run_lm(prob, run, z, args, tol, gtol, max_iter, opt):
             continue
         n_bad = 0
         rho = (F - F_try) / pred if pred > 0 else -math.inf
+        last_accepted = rho > 0
         if rho > 0:
             zc = z_try
-            J_new, (r_new, aux_new) = prob.res_jac(jnp.asarray(zc, dtype), args)
-            J_new = np.asarray(J_new, dtype=np.float64)
-            run.count_jacobian(J_new.shape[0])
-            r_new = np.asarray(r_new, dtype=np.float64)
+            if J_try is None:
+                J_try, (r_try, aux_try) = prob.res_jac(jnp.asarray(zc, dtype), args)
+                run.count_jacobian(np.shape(J_try)[0])
+            J_new, r_new, aux_new = (np.asarray(J_try, dtype=np.float64),
+                                     np.asarray(r_try, dtype=np.float64), aux_try)
             if not (_finite(J_new, r_new)):
                 run.offer(zc, F_try, aux_try)
                 run.record(True, **{"lambda": lam})
@@ -710,7 +729,7 @@ def _run_adam(prob, run, z, args, tol, gtol, max_iter, opt):
 
 
 _RUNNERS = {"lm": _run_lm, "optx-lm": _run_optx, "lbfgs": _run_lbfgs, "adam": _run_adam}
-_OPTIONS = {"lm": {"lambda0", "max_nonfinite", "lambda_max"}, "optx-lm": set(),
+_OPTIONS = {"lm": {"lambda0", "max_nonfinite", "lambda_max", "speculate"}, "optx-lm": set(),
             "lbfgs": {"memory_size", "max_linesearch_steps"},
             "adam": {"learning_rate", "patience"}}
 
@@ -746,7 +765,7 @@ def minimize(method: str, residual_fn: Callable, z0, *, max_iter: int = 200,
     space : :class:`~diffsph.fit.transforms.ParamSpace` to report ``theta``.
     start_iteration, resume : see "Resuming" in the module docstring.
     options : method specific: LM ``lambda0`` (1.0), ``max_nonfinite`` (3),
-        ``lambda_max`` (1e16); L-BFGS ``memory_size`` (10),
+        ``lambda_max`` (1e16), ``speculate`` (True); L-BFGS ``memory_size`` (10),
         ``max_linesearch_steps`` (30); Adam ``learning_rate`` (0.05),
         ``patience`` (20).
 

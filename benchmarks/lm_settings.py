@@ -1,0 +1,100 @@
+"""LM settings on the burn-pulse toys, from many starts: the initial damping ``lambda0`` and the
+speculative Jacobian (``speculate``: after an accepted step, the next trial is evaluated together with
+its Jacobian, so an accepted step costs 1 + p instead of 1 + (1 + p)).
+
+Two toys with the flavour of the real problem (``tests/fit_toy.py``): p = 2 (T_ign, tau) from 9 starts
+spanning the box, p = 4 (T_ign, tau, ignition width w, burn-out exponent beta) from 13 starts, 5 %
+multiplicative noise, sigma given. A start is "ok" when the fit converged within 1e-6 (relative) of the
+best loss any setting found from it. Counts are nominal forward-simulation equivalents
+(``diffsph.fit.optimize``). Writes ``benchmarks/results/lm_settings.json``.
+
+    python benchmarks/lm_settings.py
+"""
+from __future__ import annotations
+
+import itertools
+import os
+import statistics
+import sys
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "tests"))
+import _common as C  # noqa: E402
+
+jax.config.update("jax_enable_x64", True)
+
+from diffsph.fit.optimize import minimize  # noqa: E402
+from diffsph.fit.transforms import ParamSpace, ParamSpec, from_unconstrained  # noqa: E402
+import fit_toy as toy  # noqa: E402
+
+SETTINGS = [dict(lambda0=l0, speculate=sp) for sp in (False, True) for l0 in (1.0, 0.3, 0.1, 1e-3)]
+
+
+def pulse4(theta):
+    """Stretched burn-out exp(-(x/tau)^beta) after ignition (x > 0), exp(-x/tau) before it (the
+    sigmoid makes that part negligible); the double ``where`` keeps d/dbeta finite at x <= 0."""
+    td = -toy.TAU_H * jnp.log((toy.T_GAS - theta[0]) / (toy.T_GAS - toy.T_0))
+    x = toy.T - td
+    pos = x > 0
+    xs = jnp.where(pos, x, 1.0) / theta[1]
+    burn = jnp.where(pos, jnp.exp(-jnp.power(xs, theta[3])), jnp.exp(-x / theta[1]))
+    return jax.nn.sigmoid(x / theta[2]) * burn
+
+
+def problem(p, seed=0):
+    rng = np.random.default_rng(seed)
+    if p == 2:
+        space, model, truth = toy.SPACE, toy.pulse, toy.TRUTH
+        starts = [np.array([a, b]) for a in (550.0, 900.0, 1250.0) for b in (1e-4, 2e-3, 3e-2)]
+    else:
+        space = ParamSpace([ParamSpec("T_ign", 900.0, 400.0, 1400.0),
+                            ParamSpec("tau", 2e-3, 1e-5, 1e-1, "log"),
+                            ParamSpec("w", 0.1e-3, 1e-5, 1e-3, "log"),
+                            ParamSpec("beta", 1.5, 0.5, 3.0)])
+        model, truth = pulse4, np.array([718.0, 0.8e-3, 0.05e-3, 1.3])
+        corners = list(itertools.product((600.0, 1100.0), (2e-4, 1e-2), (2e-5, 3e-4), (0.8, 2.2)))
+        starts = [np.array(c) for c in corners[:12]] + [np.array([900.0, 2e-3, 1e-4, 1.5])]
+    clean = toy.SCALE * np.asarray(model(jnp.asarray(truth)))
+    sigma = 0.05 * np.abs(clean) + 1e-3 * clean.max()
+    data = clean + sigma * rng.standard_normal(clean.shape)
+    y, w = jnp.asarray(data), jnp.asarray(1.0 / sigma)
+
+    def residual(z):
+        f = model(from_unconstrained(space, z))
+        s = jnp.sum(w * w * f * y) / jnp.sum(w * w * f * f)  # closed-form scale
+        return w * (s * f - y)
+
+    return space, residual, [space.z_of(s) for s in starts]
+
+
+def main():
+    out = C.header(False)
+    t0 = time.perf_counter()
+    for p in (2, 4):
+        space, residual, starts = problem(p)
+        runs = {}
+        for st in SETTINGS:
+            key = f"lambda0={st['lambda0']:g},speculate={st['speculate']}"
+            runs[key] = [minimize("lm", residual, z0, max_iter=300, options=st) for z0 in starts]
+        best = [min(runs[k][i].loss for k in runs) for i in range(len(starts))]
+        rows = {}
+        for k, rs in runs.items():
+            ok = [r.converged and r.loss <= b * (1 + 1e-6) for r, b in zip(rs, best)]
+            ev = [r.forward_evals for r in rs]
+            rows[k] = dict(ok=int(sum(ok)), starts=len(rs), evals_median=statistics.median(ev),
+                           evals_max=max(ev), iters_median=statistics.median(r.iterations for r in rs),
+                           evals=ev, reasons=[r.reason for r in rs])
+            C.log(f"p={p} {k:32s} ok {sum(ok)}/{len(rs)}  evals med {statistics.median(ev):6.1f} max {max(ev)}")
+        out[f"p{p}"] = rows
+    out["seconds"] = time.perf_counter() - t0
+    C.write_json(out, os.path.join(C.HERE, "results", "lm_settings.json"))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
