@@ -1,0 +1,58 @@
+#!/usr/bin/env python
+"""End-wall sensor S8 with and without the inert exp6 cloud, window by window after the reflection.
+
+RESULTS.md row ``verify-exp6-inert-p5`` compares one plateau value (p5 from ``summary``); the paper
+(sec. 4.2) says only that S8 shows "a slightly higher pressure level" with the cloud. This diagnostic
+(not a report section) runs exp6 and exp6_inert (all coupling terms, and drag alone) at dx = 4 mm to
+9 ms and prints the mean S8 pressure change, cloud / gas - 1, in windows measured from the gas-only
+run's reflection time. The JSON records both runs' reflection times (at dx = 4 mm the cloud delays the
+reflection by under 1 us, so the windows compare levels, not a shifted front).
+
+    python benchmarks/s8_windows.py      # ~40 s; writes results/s8_windows.json
+"""
+from __future__ import annotations
+
+import os
+import sys
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+
+WINDOWS_MS = [(0.02, 0.1), (0.1, 0.25), (0.25, 0.5), (0.5, 1.0), (1.0, 2.0), (2.0, 3.0), (3.0, 3.4)]
+
+
+def main():
+    import jax
+    import numpy as np
+
+    jax.config.update("jax_enable_x64", True)
+    import _common as C
+    import bench_verify as BV
+
+    t_end, dx = 9e-3, 4e-3
+    base = [f"run.t_end={t_end}", "run.n_snapshots=4", f"run.records_per_snapshot={int(round(t_end / 5e-6 / 4))}",
+            f"numerics.dx={dx}"]
+    cases = (("gas", "exp6", []), ("inert", "exp6_inert", []),
+             ("drag_only", "exp6_inert", ['coupling.heat="off"', "coupling.radiation=false"]))
+    runs = {tag: BV._run(scene, base + over)[0] for tag, scene, over in cases}
+    t = np.asarray(runs["gas"].records["t"])
+    tr = float(runs["gas"].summary["t_reflection_s"])
+    p8 = {k: np.asarray(v.records["p_sensors"])[:, -1] for k, v in runs.items()}
+    rows = []
+    for a, b in WINDOWS_MS:
+        m = (t > tr + a * 1e-3) & (t < tr + b * 1e-3)
+        row = dict(window_ms=[a, b], n=int(m.sum()))
+        for k in ("inert", "drag_only"):
+            row[k] = float(p8[k][m].mean() / p8["gas"][m].mean() - 1.0) if m.any() else None
+        rows.append(row)
+        print(f"S8 {a:.2f}-{b:.2f} ms after reflection: all terms {100 * row['inert']:+.3f} %, "
+              f"drag only {100 * row['drag_only']:+.3f} %")
+    out = dict(C.header(False), benchmark="s8_windows", definitions=__doc__, dx=dx, t_end=t_end,
+               t_reflection_gas_s=tr, t_reflection_inert_s=float(runs["inert"].summary["t_reflection_s"]),
+               rows=rows)
+    C.write_json(out, os.path.join(HERE, "results", "s8_windows.json"))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
