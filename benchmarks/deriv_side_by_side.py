@@ -1,15 +1,16 @@
 #!/usr/bin/env python
-"""Forward run and forward-mode Jacobians of the exp6 coupled residual, side by side in one process.
+"""Forward run and Jacobians of the exp6 coupled residual, side by side in one process.
 
 ``fit_bench.py --parts derivs`` times each derivative in a fresh process; on a shared 2-core host those
-single calls scatter by 10-30 % between processes. This script compiles the forward residual,
-``jax.jacfwd`` and the 2 x ``jax.jvp`` kind once, then calls them interleaved ``--repeats`` times and
-reports medians and ratios from the same process -- the figure to compare two versions of the code by.
+single calls scatter by 10-30 % between processes. This script compiles the forward residual and
+the chosen Jacobians (``jax.jacfwd``, the 2 x ``jax.jvp`` kind, central differences) once, then calls
+them interleaved ``--repeats`` times and reports medians and ratios from the same process -- the
+figure to compare two versions of the code by.
 ``--src PATH`` imports diffsph from another checkout (e.g. a ``git worktree`` of an older commit), so a
 before/after pair is two invocations one after the other. Also prints checksums (sums of the curve and
 of each Jacobian column, 17 digits) to compare the arithmetic of two versions.
 
-    python benchmarks/deriv_side_by_side.py --dx 4e-3 --repeats 3 [--src /path/to/checkout] [--out F]
+    python benchmarks/deriv_side_by_side.py --dx 4e-3 --repeats 3 [--kinds jacfwd,jvp2,fd] [--src DIR] [--out F]
 """
 from __future__ import annotations
 
@@ -25,6 +26,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--dx", default="4e-3")
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--kinds", default="jacfwd,jvp2",
+                    help="besides the forward run: jacfwd, jvp2 (2 x jax.jvp), fd (central differences, vmapped)")
     ap.add_argument("--src", default=None, help="a checkout whose src/ provides diffsph (default: this one)")
     ap.add_argument("--out", default=os.path.join(HERE, "results", "deriv_side_by_side.json"))
     a = ap.parse_args(argv)
@@ -45,14 +48,18 @@ def main(argv=None):
     prob = FB._problem(a.dx)
     data, z = prob.data("coupled"), jnp.asarray(prob.space.z0())
     r = prob.residual_fn("coupled", "none")
-    fns = dict(forward=jax.jit(lambda z, d: r(z, d)[0]),
-               jacfwd=jax.jit(jax.jacfwd(lambda z, d: r(z, d)[0])),
-               jvp2=prob.jac_arg("coupled", "jvp", 1e-3))
+    kinds = dict(jacfwd=lambda: jax.jit(jax.jacfwd(lambda z, d: r(z, d)[0])),
+                 jvp2=lambda: prob.jac_arg("coupled", "jvp", 1e-3),
+                 fd=lambda: prob.jac_arg("coupled", "fd", 1e-3))
+    fns = dict(forward=jax.jit(lambda z, d: r(z, d)[0]))
+    for k in a.kinds.split(","):
+        if k not in kinds:
+            ap.error(f"unknown kind {k!r}; known: {', '.join(kinds)}")
+        fns[k] = kinds[k]()
     comp = {k: f.lower(z, data).compile() for k, f in fns.items()}
     outs = {k: jax.block_until_ready(c(z, data)) for k, c in comp.items()}
     checks = dict(curve_sum=float(jnp.sum(outs["forward"])),
-                  jacfwd_column_sums=[float(v) for v in jnp.sum(outs["jacfwd"], axis=0)],
-                  jvp2_column_sums=[float(v) for v in jnp.sum(outs["jvp2"], axis=0)])
+                  **{f"{k}_column_sums": [float(v) for v in jnp.sum(outs[k], axis=0)] for k in outs if k != "forward"})
     times = {k: [] for k in comp}
     for _ in range(a.repeats):
         for k, c in comp.items():

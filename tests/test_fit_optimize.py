@@ -113,7 +113,8 @@ def test_methods_agree_and_counting(dataset):
     for method in ("optx-lm", "lbfgs", "lm"):
         np.testing.assert_allclose(out[method].theta, ref.theta, rtol=1e-6)
         np.testing.assert_allclose(out[method].loss, ref.loss, rtol=1e-9)
-    # the speculative Jacobian changes what is paid, never where the fit goes: the same iterates,
+    # the speculative Jacobian changes what is paid, not where the fit goes: the same iterates (here
+    # bitwise; in general up to the round-off between the Jacobian's primal and the plain residual),
     # and one residual run saved per accepted step (here every step is accepted)
     SIM["calls"] = 0
     lazy = minimize("lm", toy_residual, SPACE.z0(), args=args, space=SPACE,

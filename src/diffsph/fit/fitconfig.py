@@ -36,7 +36,8 @@ Layout (every key but the experiments' ``name``/``scene``/``curve`` has a defaul
     learning_rate = 0.05         # adam only
     lambda0 = 1.0                # lm only: initial damping, relative to the column scaling
     speculate = true             # lm only: after an accepted step, evaluate the next trial with its
-                                 # Jacobian (saves one residual run per accepted step; same iterates)
+                                 # Jacobian (saves one residual run per accepted step; same iterates
+                                 # up to round-off)
 
     [polish]                     # the coupled stage of mode = "frozen+coupled"
     method = "lm"
@@ -119,7 +120,7 @@ def _opt_keys(max_iter, tol, gtol):
         "learning_rate": Key("float", 0.05, "adam learning rate", _pos),
         "lambda0": Key("float", 1.0, "LM initial damping (relative)", _pos),
         "speculate": Key("bool", True, "LM: evaluate a trial after an accepted step with its Jacobian "
-                         "(saves the residual run an accepted step would repeat; same iterates)"),
+                         "(saves the residual run an accepted step would repeat; same iterates up to round-off)"),
     }
 
 

@@ -31,7 +31,8 @@ Methods (``minimize(method, ...)``)
     together with its Jacobian -- the Jacobian's primal pass is the residual
     -- so an accepted step costs ``1 + p`` instead of ``1 + (1 + p)``; after
     a rejected or non-finite trial the next trial is a residual alone.  The
-    iterates are the same with and without it.
+    iterates are the same with and without it up to the round-off between
+    the (separately compiled) Jacobian's primal pass and the plain residual.
 ``"optx-lm"``
     ``optimistix.LevenbergMarquardt`` (classical trust region), stepped one
     ``step`` at a time through the same driver.  Needs the optional
