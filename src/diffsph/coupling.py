@@ -115,9 +115,10 @@ def cloud_geometry(g: Gas, d: Dust, geom, model, probe=None) -> CloudGeom:
 
     ``probe`` (the integrator passes the time t): compute it behind a
     :func:`~diffsph.materialise.materialised` boundary. The window weights ``w`` (M, W) and the
-    kernel values behind ``theta_d_gas`` feed six interpolations and the exchange's scatter back to
-    the gas; without the boundary XLA:CPU re-evaluated the kernel on the windows inside each of them
-    (in the JVP of a coupled step ~10 copies, a quarter of the step's fused instructions).
+    kernel values behind ``theta_d_gas`` feed eight gathers of gas fields at the parcels and the
+    exchange's scatters back to the gas; without the boundary XLA:CPU re-evaluated the kernel on the
+    windows inside each of them (in the JVP of a coupled step ~10 copies, a quarter of the step's
+    fused instructions).
     """
     return materialised(lambda a: _cloud_geometry(*a, model), (g, d, geom), probe)
 
