@@ -9,11 +9,13 @@ does not stop it (XLA:CPU removes the barrier before fusion). A ``lax.cond`` doe
 materialised once.
 
 :func:`materialised` puts ``fn`` in both branches of a ``lax.cond`` whose predicate
-(``all(probe == probe)``, false only for a NaN probe) the compiler cannot fold. Same arithmetic, same
-results (both branches are ``fn``). The probe must be a scalar shared by every member of a ``vmap``
-batch over parameters -- the integrator passes the time ``t`` -- because a batched predicate turns the
-cond into a ``select`` of both branches, i.e. computes ``fn`` twice (measured: the vmapped
-central-difference Jacobian 21 % slower with a data predicate).
+(``all(probe == probe)``, false only for a NaN probe) the compiler cannot fold. Same operations
+(both branches are ``fn``); the results differ only where the changed fusion contracts a multiply-add
+differently (the exp6 coupled curve: 1.5e-11 relative after 31 680 steps, docs/fitting.md). The
+probe must be a scalar shared by every member of a ``vmap`` batch over parameters -- the integrator
+passes the time ``t`` -- because a batched predicate turns the cond into a ``select`` of both
+branches, i.e. computes ``fn`` twice (measured: the vmapped central-difference Jacobian 21 % slower
+with a data predicate).
 
 Used for: the gas pair states and the interface solver (:func:`diffsph.gsph.rates`, two boundaries),
 the cross-phase windows and kernel weights (:func:`diffsph.coupling.cloud_geometry`) and the
