@@ -235,6 +235,19 @@ def lm_vs_nelder_mead(prob, max_lm=200, max_nm=20000, rel=1e-6):
     nm_wall = time.perf_counter() - t0
     hit = np.nonzero(np.minimum.accumulate(np.asarray(trace)) <= target)[0]
     reach = int(hit[0]) + 1 if hit.size else None
+    # the secant (Broyden) LM on the same loss, same target (LM's default optimum)
+    opt_b = dict(broyden=True)
+    minimize("lm", r, z0, max_iter=1, has_aux=True, args=data, space=prob.space, options=opt_b)
+    t0 = time.perf_counter()
+    rb = minimize("lm", r, z0, max_iter=max_lm, has_aux=True, args=data, space=prob.space, options=opt_b)
+    b_wall = time.perf_counter() - t0
+    b_hit = np.nonzero(rb.history <= target)[0]
+    b_reach = int(rb.eval_history[int(b_hit[0])]) if b_hit.size else None
+    broyden = dict(loss=rb.loss, iterations=rb.iterations, forward_evals=rb.forward_evals, evals_to_reach=b_reach,
+                   n_residual=rb.n_residual, n_jacobian=rb.n_jacobian, wall_s=b_wall, converged=rb.converged,
+                   reason=rb.reason, ratio_evals_to_reach=(reach / b_reach) if (reach and b_reach) else None,
+                   note="options broyden=True (secant Jacobian updates; not the default); evals_to_reach: "
+                        "until within rel of the default LM's optimum")
     # measured cost of one Jacobian in residual runs (the same jitted functions LM called; median of 21)
     from diffsph.fit.optimize import _problem
 
@@ -257,6 +270,7 @@ def lm_vs_nelder_mead(prob, max_lm=200, max_nm=20000, rel=1e-6):
                 nelder_mead=dict(loss=float(nm.fun), nfev=int(nm.nfev), evals_to_reach=reach, wall_s=nm_wall,
                                  wall_s_to_reach=nm_wall * reach / len(trace) if reach else None,
                                  theta=np.asarray(prob.space.theta_of(nm.x)).tolist(), message=str(nm.message)),
+                lm_broyden=broyden,
                 ratio_evals_to_reach=(reach / lm_reach) if reach else None,
                 ratio_evals_total=nm.nfev / res.forward_evals,
                 measured_cost=dict(residual_s=t_res, jacobian_s=t_jac, jacobian_in_residuals=jac_cost,

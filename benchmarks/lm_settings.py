@@ -1,6 +1,8 @@
-"""LM settings on the burn-pulse toys, from many starts: the initial damping ``lambda0`` and the
+"""LM settings on the burn-pulse toys, from many starts: the initial damping ``lambda0``, the
 speculative Jacobian (``speculate``: after an accepted step, the next trial is evaluated together with
-its Jacobian, so an accepted step costs 1 + p instead of 1 + (1 + p)).
+its Jacobian, so an accepted step costs 1 + p instead of 1 + (1 + p)) and the secant Jacobian
+(``broyden``: Broyden rank-one updates after accepted steps, exact Jacobians only at the start, after a
+rejected secant step and to confirm convergence).
 
 Two toys with the flavour of the real problem (``tests/fit_toy.py``): p = 2 (T_ign, tau) from 9 starts
 spanning the box, p = 4 (T_ign, tau, ignition width w, burn-out exponent beta) from 13 starts, 5 %
@@ -32,7 +34,8 @@ from diffsph.fit.optimize import minimize  # noqa: E402
 from diffsph.fit.transforms import ParamSpace, ParamSpec, from_unconstrained  # noqa: E402
 import fit_toy as toy  # noqa: E402
 
-SETTINGS = [dict(lambda0=l0, speculate=sp) for sp in (False, True) for l0 in (1.0, 0.3, 0.1, 1e-3)]
+SETTINGS = ([dict(lambda0=l0, speculate=sp, broyden=False) for sp in (False, True) for l0 in (1.0, 0.3, 0.1, 1e-3)]
+            + [dict(lambda0=l0, speculate=False, broyden=True) for l0 in (1.0, 0.3, 0.1, 1e-3)])
 
 
 def pulse4(theta):
@@ -79,7 +82,7 @@ def main():
         space, residual, starts = problem(p)
         runs = {}
         for st in SETTINGS:
-            key = f"lambda0={st['lambda0']:g},speculate={st['speculate']}"
+            key = f"lambda0={st['lambda0']:g},speculate={st['speculate']},broyden={st['broyden']}"
             runs[key] = [minimize("lm", residual, z0, max_iter=300, options=st) for z0 in starts]
         best = [min(runs[k][i].loss for k in runs) for i in range(len(starts))]
         rows = {}

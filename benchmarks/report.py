@@ -554,13 +554,29 @@ def section_fit(resdir, repo_results, fit_costs):
         if nm:
             md += ["Gradient fit (LM with forward-mode Jacobians) against Nelder–Mead on the same frozen-mode loss "
                    "(same file):", ""]
-            md.append(table(["id", "fit", "params", "LM evals", "LM wall s", "NM evals to reach LM loss", "NM wall s to reach",
-                             "evals ratio"],
+            md.append(table(["id", "fit", "params", "LM evals (total)", "LM evals to reach", "LM wall s",
+                             "NM evals to reach LM loss", "NM wall s to reach", "evals ratio",
+                             "ratio, Jacobian at measured cost", "secant LM (broyden) evals to reach", "its ratio"],
                             [[anchor(f"fit-nm-{k}"), v.get("config"), v.get("p"), v.get("lm", {}).get("forward_evals"),
+                              v.get("lm", {}).get("evals_to_reach"),
                               f3(v.get("lm", {}).get("wall_s")), v.get("nelder_mead", {}).get("evals_to_reach"),
-                              f3(v.get("nelder_mead", {}).get("wall_s_to_reach")), f3(v.get("ratio_evals_to_reach"))]
+                              f3(v.get("nelder_mead", {}).get("wall_s_to_reach")), f3(v.get("ratio_evals_to_reach")),
+                              f3((v.get("measured_cost") or {}).get("ratio_evals_to_reach")),
+                              (v.get("lm_broyden") or {}).get("evals_to_reach"),
+                              f3((v.get("lm_broyden") or {}).get("ratio_evals_to_reach"))]
                              for k, v in nm.items() if isinstance(v, dict) and "lm" in v]))
             md.append("")
+    ens = [(f, load(os.path.join(repo_results, f))) for f in sorted(os.listdir(repo_results))
+           if f.startswith("twin_ensemble_") and f.endswith(".json")] if os.path.isdir(repo_results) else []
+    ens = [(f, d) for f, d in ens if d and d.get("rows")]
+    if ens:
+        md += ["Twin ensembles (`benchmarks/twin_ensemble.py`: one noiseless truth, several camera records with "
+               "the shipped corruption, each fitted; not re-run by this command):", "",
+               table(["id", "file", "command", "date", "start", "records", "within 10 %", "relative errors"],
+                     [[anchor(f"ensemble-{f[len('twin_ensemble_'):-5].replace('_', '-')}"), f"`{f}`", f"`{d.get('command')}`",
+                       d.get("date"), d.get("start", "truth"), d["summary"]["n"],
+                       f"{d['summary']['within_10pct']}/{d['summary']['n']}",
+                       ", ".join(f"{100 * r['rel_err']:+.1f} %" for r in d["rows"])] for f, d in ens]), ""]
     if not rows:
         md.append("**Pending.** The fitting engineer's outputs (`benchmarks/results/fit_*.json` with frozen / coupled / "
                   "frozen + coupled-polish twin-data fits) are missing or hold no twin fit, so no number is reported.")
@@ -703,6 +719,50 @@ def section_verify(V, current):
                       [anchor("verify-exp6-inert-Td"), "max T_d at the incident reflection",
                        f"{f3(r['max_Td_at_reflection_K'], '.4g')} K (from {f3(r['max_Td_initial_K'], '.4g')} K)",
                        "particles heat before the reflection"]]), ""]
+    md += _sensor_diagnostics(os.path.join(os.path.dirname(os.path.abspath(__file__)), "results"))
+    return md
+
+
+def _sensor_diagnostics(resdir):
+    """Tables of the two exp6 sensor diagnostics (not run by run.py; each names its own command and date)."""
+    md = []
+    A = load(os.path.join(resdir, "sensor_anatomy.json"))
+    if A and A.get("runs"):
+        md += [f"### exp6 sensors taken apart (`{A.get('command')}`, {A.get('date')}; not re-run by this command)", "",
+               "Arrival of the wave reflected at the end wall (gas alone), its delay with the cloud (all terms), the median "
+               "level 0.05–0.25 ms behind it (cloud / gas − 1) and the largest 0.25 ms median change, per resolution "
+               "(definitions: `benchmarks/sensor_anatomy.py`):", ""]
+        head = ["id", "sensor", "arrival (gas)"]
+        for run in A["runs"]:
+            head += [f"delay, dx {run['dx'] * 1e3:g} mm", f"level behind, dx {run['dx'] * 1e3:g} mm",
+                     f"largest change, dx {run['dx'] * 1e3:g} mm"]
+        rows = []
+        for k, sen in enumerate(A["runs"][0]["sensors"]):
+            arr = sen.get("arrival_s", {}).get("gas")
+            unit = lambda v, scale, spec, u: "—" if v is None else f3(v * scale, spec) + u  # noqa: E731
+            row = [anchor(f"anatomy-exp6-{sen['sensor']}"), sen["sensor"], unit(arr, 1e3, ".5g", " ms")]
+            for run in A["runs"]:
+                r = run["sensors"][k]
+                d = (r.get("delay_s") or {}).get("inert")
+                row += [unit(d, 1e6, ".3g", " µs"), pct((r.get("level_after") or {}).get("inert")),
+                        pct(((r.get("largest_change") or {}).get("inert") or {}).get("change"))]
+            rows.append(row)
+        md += [table(head, rows), ""]
+        sp = A["runs"][0].get("reflected_wave_speeds") or []
+        if sp:
+            md += ["Mean lab speed of the reflected wave between sensors (gas alone): " + ", ".join(
+                f"{x['between'][0]}→{x['between'][1]} {x['speed_m_s']:.0f} m/s" for x in sp)
+                + f" (ideal {A['runs'][0].get('ideal_reflected_speed_m_s', 0):.0f} m/s).", ""]
+    W = load(os.path.join(resdir, "s8_windows.json"))
+    if W and W.get("rows"):
+        tags = [k for k in W["rows"][0] if k not in ("window_ms", "n")]
+        md += [f"### S8 with the cloud, window by window, per modelling choice (`{W.get('command')}`, {W.get('date')}; "
+               "not re-run by this command)", "",
+               "Mean S8 pressure, cloud / gas − 1, in windows after the gas-only reflection (dx = 4 mm); the variants "
+               "change one setting of exp6_inert each (`benchmarks/s8_windows.py`):", "",
+               table(["id", "variant"] + [f"{a:g}–{b:g} ms" for a, b in (r["window_ms"] for r in W["rows"])] + ["p5 plateau"],
+                     [[anchor(f"s8-{t.replace('_', '-')}"), t] + [pct(r.get(t)) for r in W["rows"]]
+                      + [pct((W.get("p5_change") or {}).get(t))] for t in tags]), ""]
     return md
 
 

@@ -20,7 +20,7 @@ import pytest
 
 from diffsph import cli, cli_fit
 from diffsph.errors import ConfigError
-from diffsph.fit import fitconfig, grid
+from diffsph.fit import driver, fitconfig, grid
 from diffsph.fit.data import load_curve
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -134,6 +134,10 @@ def test_config_defaults_aliases_and_overrides(tmp_path):
     # the preset is expanded into fixed values; the free ones start from the config
     assert fc.burn["Ea2"] == pytest.approx(30.85e3) and fc.burn["K"] == pytest.approx(400e4)
     assert fc.T_low() == 650.0
+    # the LM options reach minimize: broyden off by default, on by override
+    assert driver._options("lm", fc.optimizer) == {"lambda0": 1.0, "speculate": True, "broyden": False}
+    fc_b = fitconfig.load_fit_config(p, ["optimizer.broyden=true"])
+    assert driver._options("lm", fc_b.optimizer)["broyden"] is True
     text = p.read_text().replace("[params.c2]", "[params.E_a2]\ninit = 3.0e4\nbounds = [1e4, 5e4]\n\n[params.c2]")
     p.write_text(text)
     fc = fitconfig.load_fit_config(p)

@@ -129,6 +129,26 @@ def test_methods_agree_and_counting(dataset):
     assert out["adam"].loss < 1.01 * ref.loss
 
 
+def test_broyden_lm_reaches_the_same_optimum_with_fewer_jacobians(dataset):
+    """The secant (Broyden rank-one) LM: the same optimum as the exact-Jacobian LM, fewer Jacobians,
+    every evaluation counted, and the Jacobian it returns (for the standard errors) is the exact one
+    at the returned point, not a secant estimate."""
+    args, _, _ = dataset
+    ref = minimize("lm", toy_residual, SPACE.z0(), args=args, space=SPACE)
+    SIM["calls"] = 0
+    seen = []
+    r = minimize("lm", toy_residual, SPACE.z0(), args=args, space=SPACE, options=dict(broyden=True),
+                 callback=lambda info: seen.append(info.accepted))
+    assert r.converged
+    assert SIM["calls"] == r.n_residual + r.n_jacobian
+    assert r.forward_evals == r.n_residual + r.n_jacobian * (1 + 2)
+    assert r.n_jacobian < ref.n_jacobian and r.n_residual > 0
+    np.testing.assert_allclose(r.loss, ref.loss, rtol=1e-8)
+    np.testing.assert_allclose(r.theta, ref.theta, rtol=1e-4)
+    J = np.asarray(jax.jit(jax.jacfwd(toy_residual))(jnp.asarray(r.z), args))
+    np.testing.assert_allclose(r.jac, J, rtol=1e-10, atol=1e-12 * np.abs(J).max())
+
+
 def test_user_jacobian(dataset):
     args, _, _ = dataset
     jac_fn = jax.jit(jax.jacfwd(toy_residual))
@@ -159,6 +179,7 @@ def test_ctrl_c_returns_best_so_far(dataset, method):
     ("lm", 3, {}), ("lm", 6, {}),                 # NaN at a speculative trial (residual + Jacobian)
     ("lm", 6, {"speculate": False}),              # NaN at a residual-only trial
     ("lm", 9, {"speculate": False}),              # NaN at the Jacobian of an accepted point
+    ("lm", 4, {"broyden": True}),                 # NaN at a secant step's trial
     ("lbfgs", 3, None), ("adam", 5, None)])
 def test_nan_returns_best_so_far(dataset, method, after, options):
     args, _, _ = dataset

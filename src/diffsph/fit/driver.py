@@ -244,7 +244,7 @@ def _options(method, s):
     if method == "adam":
         return {"learning_rate": s["learning_rate"]}
     if method == "lm":
-        return {"lambda0": s["lambda0"], "speculate": s["speculate"]}
+        return {"lambda0": s["lambda0"], "speculate": s["speculate"], "broyden": s["broyden"]}
     return {}
 
 

@@ -38,6 +38,8 @@ Layout (every key but the experiments' ``name``/``scene``/``curve`` has a defaul
     speculate = true             # lm only: after an accepted step, evaluate the next trial with its
                                  # Jacobian (saves one residual run per accepted step; same iterates
                                  # up to round-off)
+    broyden = false              # lm only: Broyden secant updates of the Jacobian between exact ones
+                                 # (fewer Jacobians for many parameters; docs/fitting.md "Secant LM")
 
     [polish]                     # the coupled stage of mode = "frozen+coupled"
     method = "lm"
@@ -121,6 +123,9 @@ def _opt_keys(max_iter, tol, gtol):
         "lambda0": Key("float", 1.0, "LM initial damping (relative)", _pos),
         "speculate": Key("bool", True, "LM: evaluate a trial after an accepted step with its Jacobian "
                          "(saves the residual run an accepted step would repeat; same iterates up to round-off)"),
+        "broyden": Key("bool", False, "LM: after an accepted step update the Jacobian by Broyden's rank-one "
+                       "secant formula instead of recomputing it (exact Jacobian at the start, after a failed "
+                       "secant step and to confirm convergence)"),
     }
 
 

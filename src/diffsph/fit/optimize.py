@@ -33,6 +33,17 @@ Methods (``minimize(method, ...)``)
     a rejected or non-finite trial the next trial is a residual alone.  The
     iterates are the same with and without it up to the round-off between
     the (separately compiled) Jacobian's primal pass and the plain residual.
+    Secant Jacobian (option ``broyden``, default False; Madsen, Nielsen &
+    Tingleff 2004, sec. 3.4): after an accepted step ``h`` the Jacobian is
+    updated by Broyden's (1965) rank-one formula
+    ``J+ = J + (r(z+h) - r(z) - J h) h^T / (h^T h)`` instead of recomputed,
+    so such a step costs one residual run.  The exact Jacobian is computed at
+    the start, when a step taken on a secant model is rejected (then the trial
+    is repeated with the exact model at the same damping), and when a secant
+    model passes a convergence test (the test is repeated on the exact one;
+    ``FitResult.jac`` is therefore always exact, as the standard errors need).
+    Speculation is off with it.  Measured (docs/fitting.md, "Secant LM"):
+    fewer evaluations for six parameters, not for two.
 ``"optx-lm"``
     ``optimistix.LevenbergMarquardt`` (classical trust region), stepped one
     ``step`` at a time through the same driver.  Needs the optional
@@ -421,11 +432,27 @@ def _run_lm(prob, run, z, args, tol, gtol, max_iter, opt):
     lam0 = float(opt.get("lambda0", 1.0))
     max_nonfinite = int(opt.get("max_nonfinite", 3))
     lam_max = float(opt.get("lambda_max", 1e16))
+    broyden = bool(opt.get("broyden", False))
+    dtype = jnp.asarray(z).dtype
 
-    J, (r, aux) = prob.res_jac(z, args)
-    J = np.asarray(J, dtype=np.float64)
-    run.count_jacobian(J.shape[0])
-    r = np.asarray(r, dtype=np.float64)
+    def exact(zc):
+        """Jacobian and residual at zc (one forward-mode Jacobian)."""
+        J, (r, aux) = prob.res_jac(jnp.asarray(zc, dtype), args)
+        run.count_jacobian(np.shape(J)[0])
+        return np.asarray(J, dtype=np.float64), np.asarray(r, dtype=np.float64), aux
+
+    def exact_model(zc, D):
+        """Secant LM: replace the model at zc by the exact one; None if J or r is non-finite."""
+        J, r, aux = exact(zc)
+        if not _finite(J, r):
+            return None
+        F = 0.5 * float(r @ r)
+        run.offer(zc, F, aux, jac=J, grad=J.T @ r, force=True)
+        D = np.maximum(D, np.sum(J * J, axis=0))
+        run.state["D"] = D
+        return J, r, aux, F, D, _LMModel(J, r, D)
+
+    J, r, aux = exact(z)
     zc = np.asarray(z, dtype=np.float64)
     F = 0.5 * float(r @ r)
     if not (math.isfinite(F) and _finite(J)):
@@ -448,9 +475,9 @@ def _run_lm(prob, run, z, args, tol, gtol, max_iter, opt):
     if done:
         return done
     n_bad = 0
-    dtype = jnp.asarray(z).dtype
-    speculate = bool(opt.get("speculate", True))
+    speculate = bool(opt.get("speculate", True)) and not broyden
     last_accepted = True
+    fresh = True  # J is the exact Jacobian at zc (not a secant update)
     while run.it < max_iter:
         h = model.step(lam)
         pred = model.predicted(h)
@@ -484,7 +511,12 @@ def _run_lm(prob, run, z, args, tol, gtol, max_iter, opt):
         last_accepted = rho > 0
         if rho > 0:
             zc = z_try
-            if J_try is None:
+            if broyden:
+                # Broyden's (1965) rank-one secant update along the accepted step:
+                # J+ = J + (r(z+h) - r(z) - J h) h^T / (h^T h)  (Madsen, Nielsen & Tingleff 2004, sec. 3.4)
+                J_try = J + np.outer(r_try - r - J @ h, h) / float(h @ h)
+                fresh = False
+            elif J_try is None:
                 J_try, (r_try, aux_try) = prob.res_jac(jnp.asarray(zc, dtype), args)
                 run.count_jacobian(np.shape(J_try)[0])
             J_new, r_new, aux_new = (np.asarray(J_try, dtype=np.float64),
@@ -495,7 +527,7 @@ def _run_lm(prob, run, z, args, tol, gtol, max_iter, opt):
                 return "nonfinite"
             J, r, aux = J_new, r_new, aux_new
             F = 0.5 * float(r @ r)
-            run.offer(zc, F, aux, jac=J, grad=J.T @ r, force=True)
+            run.offer(zc, F, aux, jac=J if fresh else None, grad=J.T @ r if fresh else None, force=True)
             lam *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
             nu = 2.0
             D = np.maximum(D, np.sum(J * J, axis=0))
@@ -505,8 +537,28 @@ def _run_lm(prob, run, z, args, tol, gtol, max_iter, opt):
             if _degenerate(aux):
                 return "degenerate_model"
             done = _lm_converged(model, F, zc, tol, gtol)
+            if done and not fresh:
+                # a secant model says "converged": confirm with the exact Jacobian at zc (the standard
+                # errors need it there anyway)
+                ex = exact_model(zc, D)
+                if ex is None:
+                    return "nonfinite"
+                J, r, aux, F, D, model = ex
+                fresh = True
+                done = _lm_converged(model, F, zc, tol, gtol)
             if done:
                 return done
+            if stop:
+                return "callback"
+        elif broyden and not fresh:
+            # the secant model predicted a decrease that did not come: replace it by the exact
+            # Jacobian at zc and retry with the same damping
+            ex = exact_model(zc, D)
+            if ex is None:
+                return "nonfinite"
+            J, r, aux, F, D, model = ex
+            fresh = True
+            stop = run.record(False, **{"lambda": lam, "rho": rho})
             if stop:
                 return "callback"
         else:
@@ -730,7 +782,7 @@ def _run_adam(prob, run, z, args, tol, gtol, max_iter, opt):
 
 
 _RUNNERS = {"lm": _run_lm, "optx-lm": _run_optx, "lbfgs": _run_lbfgs, "adam": _run_adam}
-_OPTIONS = {"lm": {"lambda0", "max_nonfinite", "lambda_max", "speculate"}, "optx-lm": set(),
+_OPTIONS = {"lm": {"lambda0", "max_nonfinite", "lambda_max", "speculate", "broyden"}, "optx-lm": set(),
             "lbfgs": {"memory_size", "max_linesearch_steps"},
             "adam": {"learning_rate", "patience"}}
 
@@ -766,7 +818,7 @@ def minimize(method: str, residual_fn: Callable, z0, *, max_iter: int = 200,
     space : :class:`~diffsph.fit.transforms.ParamSpace` to report ``theta``.
     start_iteration, resume : see "Resuming" in the module docstring.
     options : method specific: LM ``lambda0`` (1.0), ``max_nonfinite`` (3),
-        ``lambda_max`` (1e16), ``speculate`` (True); L-BFGS ``memory_size`` (10),
+        ``lambda_max`` (1e16), ``speculate`` (True), ``broyden`` (False); L-BFGS ``memory_size`` (10),
         ``max_linesearch_steps`` (30); Adam ``learning_rate`` (0.05),
         ``patience`` (20).
 
