@@ -199,11 +199,13 @@ def last_lines(text: str, n: int = 3) -> str:
     return " | ".join(lines[-n:])[:600]
 
 
-def lm_vs_nelder_mead(prob, max_lm=200, max_nm=20000, rel=1e-6):
+def lm_vs_nelder_mead(prob, max_lm=200, max_nm=20000, rel=1e-6, options=None):
     """Our LM against scipy's (adaptive) Nelder-Mead on the frozen-mode loss of a prepared
     ``diffsph.fit.driver.Problem``, from the config's start. Both are warmed up first, so wall times
     compare optimisation, not compilation. ``evals_to_reach``: evaluations until the best loss so far
-    is within ``rel`` of LM's optimum (LM: nominal counting, residual 1 + Jacobian 1 + p)."""
+    is within ``rel`` of LM's optimum (LM: nominal counting, residual 1 + Jacobian 1 + p).
+    ``options``: LM's options (``diffsph fit`` passes its config's first-stage settings)."""
+    options = dict(options or {})
     import jax
     import jax.numpy as jnp
     import numpy as np
@@ -214,9 +216,9 @@ def lm_vs_nelder_mead(prob, max_lm=200, max_nm=20000, rel=1e-6):
     r = prob.residual_fn("frozen")
     data = prob.data("frozen")
     z0 = prob.space.z0()
-    minimize("lm", r, z0, max_iter=1, has_aux=True, args=data, space=prob.space)  # compile
+    minimize("lm", r, z0, max_iter=1, has_aux=True, args=data, space=prob.space, options=options)  # compile
     t0 = time.perf_counter()
-    res = minimize("lm", r, z0, max_iter=max_lm, has_aux=True, args=data, space=prob.space)
+    res = minimize("lm", r, z0, max_iter=max_lm, has_aux=True, args=data, space=prob.space, options=options)
     lm_wall = time.perf_counter() - t0
     target = res.loss * (1 + rel)
     lm_reach = int(res.eval_history[int(np.argmax(res.history <= target))])
@@ -236,7 +238,7 @@ def lm_vs_nelder_mead(prob, max_lm=200, max_nm=20000, rel=1e-6):
     hit = np.nonzero(np.minimum.accumulate(np.asarray(trace)) <= target)[0]
     reach = int(hit[0]) + 1 if hit.size else None
     # the secant (Broyden) LM on the same loss, same target (LM's default optimum)
-    opt_b = dict(broyden=True)
+    opt_b = dict(options, broyden=True)
     minimize("lm", r, z0, max_iter=1, has_aux=True, args=data, space=prob.space, options=opt_b)
     t0 = time.perf_counter()
     rb = minimize("lm", r, z0, max_iter=max_lm, has_aux=True, args=data, space=prob.space, options=opt_b)
@@ -263,7 +265,7 @@ def lm_vs_nelder_mead(prob, max_lm=200, max_nm=20000, rel=1e-6):
         lm_reach_measured = res.n_residual + res.n_jacobian * jac_cost
     elif res.n_residual == 0:  # speculative LM without rejections: every evaluation was a Jacobian
         lm_reach_measured = lm_reach / nominal_per_jac * jac_cost
-    return dict(p=prob.space.size,
+    return dict(p=prob.space.size, lm_options=options,
                 lm=dict(loss=res.loss, iterations=res.iterations, forward_evals=res.forward_evals,
                         evals_to_reach=lm_reach, n_residual=res.n_residual, n_jacobian=res.n_jacobian,
                         wall_s=lm_wall, converged=res.converged, theta=np.asarray(res.theta).tolist()),

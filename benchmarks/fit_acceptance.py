@@ -189,8 +189,12 @@ def _nm_vs_lm(config):
     from diffsph.fit.driver import Problem
     from diffsph.fit.fitconfig import load_fit_config
 
-    prob = Problem(load_fit_config(os.path.join(FITTING, config), ['fit.mode="frozen"'])).prepare()
-    return dict(config=config, **C.lm_vs_nelder_mead(prob))
+    from diffsph.fit.driver import _options
+
+    fc = load_fit_config(os.path.join(FITTING, config), ['fit.mode="frozen"'])
+    prob = Problem(fc).prepare()
+    # LM as `diffsph fit` runs it: the config's first-stage settings (lambda0, speculate, broyden)
+    return dict(config=config, **C.lm_vs_nelder_mead(prob, options=_options("lm", fc.optimizer)))
 
 
 def part_nm():

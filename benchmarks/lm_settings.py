@@ -11,6 +11,8 @@ best loss any setting found from it. Counts are nominal forward-simulation equiv
 (``diffsph.fit.optimize``). Writes ``benchmarks/results/lm_settings.json``.
 
     python benchmarks/lm_settings.py
+    python benchmarks/lm_settings.py --shipped   # lambda0 on the six shipped fits (frozen mode, their
+                                                 # configs' starts): results/lm_settings_shipped.json, ~2 min
 """
 from __future__ import annotations
 
@@ -75,7 +77,38 @@ def problem(p, seed=0):
     return space, residual, [space.z_of(s) for s in starts]
 
 
+SHIPPED = ("exp6.toml", "exp6_kv.toml", "exp28.toml", "exp29.toml", "exp30.toml", "joint.toml")
+
+
+def shipped(lambdas=(1.0, 0.3, 0.1)):
+    """lambda0 on the shipped fit configs in frozen mode from their own starts: evaluations until within
+    1e-6 (relative) of the best loss any lambda0 found, and in all."""
+    from diffsph.fit.driver import Problem
+    from diffsph.fit.fitconfig import load_fit_config
+
+    out = C.header(False)
+    rows = {}
+    for cfg in SHIPPED:
+        prob = Problem(load_fit_config(os.path.join(C.ROOT, "fitting", cfg), ['fit.mode="frozen"'])).prepare()
+        r, data, z0 = prob.residual_fn("frozen"), prob.data("frozen"), prob.space.z0()
+        res = {l0: minimize("lm", r, z0, max_iter=200, has_aux=True, args=data, space=prob.space,
+                            options={"lambda0": l0}) for l0 in lambdas}
+        best = min(x.loss for x in res.values())
+        rows[cfg] = {}
+        for l0, x in res.items():
+            hit = np.nonzero(x.history <= best * (1 + 1e-6))[0]
+            rows[cfg][f"lambda0={l0:g}"] = dict(reason=x.reason, loss=x.loss, forward_evals=x.forward_evals,
+                                                evals_to_best=int(x.eval_history[hit[0]]) if hit.size else None)
+        C.log(f"{cfg}: " + ", ".join(f"{k} reach {v['evals_to_best']} total {v['forward_evals']}"
+                                     for k, v in rows[cfg].items()))
+    out["shipped"] = rows
+    C.write_json(out, os.path.join(C.HERE, "results", "lm_settings_shipped.json"))
+    return 0
+
+
 def main():
+    if "--shipped" in sys.argv[1:]:
+        return shipped()
     out = C.header(False)
     t0 = time.perf_counter()
     for p in (2, 4):

@@ -135,7 +135,12 @@ def test_config_defaults_aliases_and_overrides(tmp_path):
     assert fc.burn["Ea2"] == pytest.approx(30.85e3) and fc.burn["K"] == pytest.approx(400e4)
     assert fc.T_low() == 650.0
     # the LM options reach minimize: broyden off by default, on by override
-    assert driver._options("lm", fc.optimizer) == {"lambda0": 1.0, "speculate": True, "broyden": False}
+    fc0 = fitconfig.load_fit_config(p)  # mode "frozen": a frozen first stage
+    assert driver._options("lm", fc0.optimizer) == {"lambda0": 0.3, "speculate": True, "broyden": False}
+    assert driver._options("lm", fc0.polish)["lambda0"] == 1.0
+    # a coupled first stage takes the polish's damping unless the config sets it
+    assert fitconfig.load_fit_config(p, ['fit.mode="coupled"']).optimizer["lambda0"] == 1.0
+    assert fitconfig.load_fit_config(p, ['fit.mode="coupled"', "optimizer.lambda0=0.2"]).optimizer["lambda0"] == 0.2
     fc_b = fitconfig.load_fit_config(p, ["optimizer.broyden=true"])
     assert driver._options("lm", fc_b.optimizer)["broyden"] is True
     text = p.read_text().replace("[params.c2]", "[params.E_a2]\ninit = 3.0e4\nbounds = [1e4, 5e4]\n\n[params.c2]")

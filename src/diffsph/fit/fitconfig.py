@@ -34,7 +34,8 @@ Layout (every key but the experiments' ``name``/``scene``/``curve`` has a defaul
     jac = "fwd"                  # fwd (jax.jacfwd) | jvp (one jax.jvp per parameter) | rev (jax.jacrev)
                                  # | fd (central differences, one vmapped batch; fd_step = 1e-3 relative)
     learning_rate = 0.05         # adam only
-    lambda0 = 1.0                # lm only: initial damping, relative to the column scaling
+    lambda0 = 0.3                # lm only: initial damping, relative to the column scaling (frozen first
+                                 # stage; 1.0 for the polish and when mode = "coupled")
     speculate = true             # lm only: after an accepted step, evaluate the next trial with its
                                  # Jacobian (saves one residual run per accepted step; same iterates
                                  # up to round-off)
@@ -109,7 +110,7 @@ def _pair(v):
     return None if v[0] < v[1] else f"needs t0 < t1, got {v}"
 
 
-def _opt_keys(max_iter, tol, gtol):
+def _opt_keys(max_iter, tol, gtol, lambda0):
     return {
         "method": Key("str", "lm", "optimiser", choices=METHODS),
         "max_iter": Key("int", max_iter, "iteration budget", _pos),
@@ -120,7 +121,7 @@ def _opt_keys(max_iter, tol, gtol):
                    choices=("fwd", "jvp", "rev", "fd")),
         "fd_step": Key("float", 1e-3, "jac = fd: step relative to each parameter's value", _pos),
         "learning_rate": Key("float", 0.05, "adam learning rate", _pos),
-        "lambda0": Key("float", 1.0, "LM initial damping (relative)", _pos),
+        "lambda0": Key("float", lambda0, "LM initial damping (relative)", _pos),
         "speculate": Key("bool", True, "LM: evaluate a trial after an accepted step with its Jacobian "
                          "(saves the residual run an accepted step would repeat; same iterates up to round-off)"),
         "broyden": Key("bool", False, "LM: after an accepted step update the Jacobian by Broyden's rank-one "
@@ -146,8 +147,10 @@ FIT_SCHEMA: dict[str, dict[str, Key]] = {
         "cache": Key("bool", True, "cache inert histories on disk"),
         "description": Key("str", "", "free text"),
     },
-    "optimizer": _opt_keys(50, 1e-8, 1e-10),
-    "polish": _opt_keys(4, 1e-6, 1e-8),
+    # lambda0: 0.3 for the first stage (it starts from Table 3 values; measured on all six shipped fits,
+    # docs/fitting.md "Secant LM"), 1.0 (minimize's own, robust from far starts) for the coupled polish
+    "optimizer": _opt_keys(50, 1e-8, 1e-10, 0.3),
+    "polish": _opt_keys(4, 1e-6, 1e-8, 1.0),
     "uncertainty": {
         "kind": Key("str", "fisher", "covariance estimate", choices=("fisher", "sandwich")),
         "profile": Key("bool", False, "also profile-likelihood intervals (diffsph.fit.profile; costs ~10-20 "
@@ -361,6 +364,10 @@ def parse_fit_config(text: str, where: str = "<fit config>", base_dir=None, over
             raise ConfigError(f"{where}: unknown section [{sec}] (known: {', '.join(known)})")
     fit = _table(raw.get("fit", {}), "fit", FIT_SCHEMA["fit"], where)
     opt = _table(raw.get("optimizer", {}), "optimizer", FIT_SCHEMA["optimizer"], where)
+    if fit["mode"] == "coupled" and "lambda0" not in (raw.get("optimizer") or {}):
+        # the first stage is coupled: the polish's damping (0.3 on the rough coupled loss took 110
+        # evaluations on the O&H twin against 42 with 1.0; docs/fitting.md "Methods")
+        opt["lambda0"] = FIT_SCHEMA["polish"]["lambda0"].default
     pol = _table(raw.get("polish", {}), "polish", FIT_SCHEMA["polish"], where)
     unc = _table(raw.get("uncertainty", {}), "uncertainty", FIT_SCHEMA["uncertainty"], where)
     burn = _burn_section(raw.get("burn", {}), where)
