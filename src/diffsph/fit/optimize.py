@@ -441,16 +441,19 @@ def _run_lm(prob, run, z, args, tol, gtol, max_iter, opt):
         run.count_jacobian(np.shape(J)[0])
         return np.asarray(J, dtype=np.float64), np.asarray(r, dtype=np.float64), aux
 
-    def exact_model(zc, D):
-        """Secant LM: replace the model at zc by the exact one; None if J or r is non-finite."""
-        J, r, aux = exact(zc)
-        if not _finite(J, r):
-            return None
+    def refresh():
+        """Secant LM: replace the model at zc by the exact one; False if J or r is non-finite."""
+        nonlocal J, r, aux, F, D, model, fresh
+        J_e, r_e, aux_e = exact(zc)
+        if not _finite(J_e, r_e):
+            return False
+        J, r, aux, fresh = J_e, r_e, aux_e, True
         F = 0.5 * float(r @ r)
         run.offer(zc, F, aux, jac=J, grad=J.T @ r, force=True)
         D = np.maximum(D, np.sum(J * J, axis=0))
         run.state["D"] = D
-        return J, r, aux, F, D, _LMModel(J, r, D)
+        model = _LMModel(J, r, D)
+        return True
 
     J, r, aux = exact(z)
     zc = np.asarray(z, dtype=np.float64)
@@ -540,11 +543,8 @@ def _run_lm(prob, run, z, args, tol, gtol, max_iter, opt):
             if done and not fresh:
                 # a secant model says "converged": confirm with the exact Jacobian at zc (the standard
                 # errors need it there anyway)
-                ex = exact_model(zc, D)
-                if ex is None:
+                if not refresh():
                     return "nonfinite"
-                J, r, aux, F, D, model = ex
-                fresh = True
                 done = _lm_converged(model, F, zc, tol, gtol)
             if done:
                 return done
@@ -553,11 +553,8 @@ def _run_lm(prob, run, z, args, tol, gtol, max_iter, opt):
         elif broyden and not fresh:
             # the secant model predicted a decrease that did not come: replace it by the exact
             # Jacobian at zc and retry with the same damping
-            ex = exact_model(zc, D)
-            if ex is None:
+            if not refresh():
                 return "nonfinite"
-            J, r, aux, F, D, model = ex
-            fresh = True
             stop = run.record(False, **{"lambda": lam, "rho": rho})
             if stop:
                 return "callback"
