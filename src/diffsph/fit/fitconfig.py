@@ -34,7 +34,7 @@ Layout (every key but the experiments' ``name``/``scene``/``curve`` has a defaul
     jac = "fwd"                  # fwd (jax.jacfwd) | jvp (one jax.jvp per parameter) | rev (jax.jacrev)
                                  # | fd (central differences, one vmapped batch; fd_step = 1e-3 relative)
     learning_rate = 0.05         # adam only
-    lambda0 = 0.3                # lm only: initial damping, relative to the column scaling (frozen first
+    lambda0 = 0.3                # lm only: initial damping, relative to the column scaling (a frozen first
                                  # stage; 1.0 for the polish and when mode = "coupled")
     speculate = true             # lm only: after an accepted step, evaluate the next trial with its
                                  # Jacobian (saves one residual run per accepted step; same iterates
@@ -148,7 +148,7 @@ FIT_SCHEMA: dict[str, dict[str, Key]] = {
         "description": Key("str", "", "free text"),
     },
     # lambda0: 0.3 for the first stage (it starts from Table 3 values; measured on all six shipped fits,
-    # docs/fitting.md "Secant LM"), 1.0 (minimize's own, robust from far starts) for the coupled polish
+    # docs/fitting.md, end of "Methods"), 1.0 (minimize's own, robust from far starts) for the coupled polish
     "optimizer": _opt_keys(50, 1e-8, 1e-10, 0.3),
     "polish": _opt_keys(4, 1e-6, 1e-8, 1.0),
     "uncertainty": {
