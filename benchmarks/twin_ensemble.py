@@ -36,20 +36,24 @@ sys.path.insert(0, os.path.join(ROOT, "fitting"))
 CASES = {"kv": ("exp6_kv", "exp6_kv.toml", "K"), "oh": ("exp6", "exp6.toml", "c2")}
 
 
-def _config_text(path, curve, truth, free, start="truth"):
-    """The shipped config with the curve replaced; ``start="truth"``: coupled mode, started at the truth."""
+def _config(path, curve, truth, free, start="truth"):
+    """The shipped config with the curve replaced; ``start="truth"``: coupled mode started at the truth,
+    its one stage with the polish's settings (jac, max_iter)."""
     import re
 
-    txt = open(path).read()
-    txt = re.sub(r'curve = "[^"]*"', f'curve = "{curve}"', txt)
-    if start == "config":
-        return txt
-    txt = re.sub(r'mode = "[^"]*"', 'mode = "coupled"', txt, count=1)
-    for name in (free, "T_ign"):
-        txt = re.sub(rf"(\[params\.{name}\][^\[]*?init = )[^\s#]+", rf"\g<1>{float(truth[name])!r}", txt, flags=re.S)
-    # the coupled stage is the first (and only) stage now: give it the polish's settings
-    return txt.replace("[polish]", "[optimizer_unused]").replace("[optimizer]", "[polish_unused]") \
-        .replace("[optimizer_unused]", "[optimizer]").replace("[polish_unused]", "[polish]")
+    from diffsph.fit.fitconfig import load_fit_config
+
+    txt = re.sub(r'curve = "[^"]*"', f'curve = "{curve}"', open(path).read())
+    tmp = os.path.join(os.path.dirname(curve), os.path.basename(curve) + ".toml")
+    with open(tmp, "w") as f:
+        f.write(txt)
+    over = []
+    if start == "truth":
+        pol = load_fit_config(tmp).polish
+        over = ['fit.mode="coupled"', f"params.{free}.init={float(truth[free])!r}",
+                f"params.T_ign.init={float(truth['T_ign'])!r}", f'optimizer.jac="{pol["jac"]}"',
+                f"optimizer.max_iter={pol['max_iter']}"]
+    return load_fit_config(tmp, over)
 
 
 def main(argv=None):
@@ -60,7 +64,6 @@ def main(argv=None):
     import _common as C
     import make_synthetic as MS
     from diffsph.fit.driver import run_fit
-    from diffsph.fit.fitconfig import load_fit_config
     from diffsph.fit.frozen import reflection_time
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -86,11 +89,9 @@ def main(argv=None):
             with open(csv, "w") as f:
                 f.write("# SYNTHETIC (benchmarks/twin_ensemble.py)\ntime_s,intensity,sigma\n")
                 f.writelines(f"{u!r},{v!r},{w!r}\n" for u, v, w in zip(t.tolist(), y.tolist(), sd.tolist()))
-            toml = os.path.join(tmp, f"{name}_{seed}.toml")
-            with open(toml, "w") as f:
-                f.write(_config_text(os.path.join(ROOT, "fitting", cfg_name), csv, truth, free, a.start))
+            fc = _config(os.path.join(ROOT, "fitting", cfg_name), csv, truth, free, a.start)
             t1 = time.perf_counter()
-            out = run_fit(load_fit_config(toml))
+            out = run_fit(fc)
             rep = out.report
             v, s = rep["params"][free], rep["stderr"][free]
             ti, si = rep["params"]["T_ign"], rep["stderr"]["T_ign"]

@@ -136,15 +136,14 @@ def test_broyden_lm_reaches_the_same_optimum_with_fewer_jacobians(dataset):
     args, _, _ = dataset
     ref = minimize("lm", toy_residual, SPACE.z0(), args=args, space=SPACE)
     SIM["calls"] = 0
-    seen = []
-    r = minimize("lm", toy_residual, SPACE.z0(), args=args, space=SPACE, options=dict(broyden=True),
-                 callback=lambda info: seen.append(info.accepted))
+    r = minimize("lm", toy_residual, SPACE.z0(), args=args, space=SPACE, options=dict(broyden=True))
     assert r.converged
     assert SIM["calls"] == r.n_residual + r.n_jacobian
     assert r.forward_evals == r.n_residual + r.n_jacobian * (1 + 2)
     assert r.n_jacobian < ref.n_jacobian and r.n_residual > 0
-    np.testing.assert_allclose(r.loss, ref.loss, rtol=1e-8)
-    np.testing.assert_allclose(r.theta, ref.theta, rtol=1e-4)
+    # both stop on ftol from different paths (measured: loss 1.5e-10, theta 5e-7 relative apart)
+    np.testing.assert_allclose(r.loss, ref.loss, rtol=1e-9)
+    np.testing.assert_allclose(r.theta, ref.theta, rtol=1e-5)
     J = np.asarray(jax.jit(jax.jacfwd(toy_residual))(jnp.asarray(r.z), args))
     np.testing.assert_allclose(r.jac, J, rtol=1e-10, atol=1e-12 * np.abs(J).max())
 
