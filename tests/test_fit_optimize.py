@@ -232,10 +232,12 @@ def test_callback_can_stop_and_progress_bar(dataset):
     loud = io.StringIO()
     bar = ProgressBar(50, names=SPACE.names, stream=loud, force=True, min_interval=0.0)
     minimize("lm", toy_residual, SPACE.z0(), args=args, space=SPACE, callback=bar)
+    bar.close()
     text = loud.getvalue()
-    assert text.startswith("\r[") and text.endswith("\n") and "T_ign=" in text and "loss" in text
-    assert format_line(5, 10, 1.5, [1.0, 2.0], ["a", "b"], 7, width=4) == \
-        "[##..] 5/10  loss 1.5  evals 7  a=1 b=2"
+    # tqdm's bar: the budget, elapsed<remaining and the rate, and the loss and parameters as its postfix
+    assert text.endswith("\n") and "/50 [" in text and "<" in text and "it/s" in text
+    assert "T_ign=" in text and "loss" in text
+    assert format_line(5, 10, 1.5, [1.0, 2.0], ["a", "b"], 7, width=4) == "loss 1.5  evals 7  a=1 b=2"
 
 
 def test_degenerate_model_is_not_reported_as_converged():

@@ -7,6 +7,12 @@ moved over ``path`` with :func:`os.replace` (atomic on POSIX), so a reader never
 file. On any exception -- Ctrl-C included -- the temporary file is removed and nothing at ``path``
 changes. Used by the run files (:mod:`diffsph.io`), curve CSVs, the fit's HDF5 output, optimiser
 checkpoints and the inert-history cache.
+
+HDF5 files go through :func:`atomic_h5`: the file is built in memory (h5py's ``core`` driver without a
+backing store) and its image written with ordinary Python file I/O. A full disk then raises one
+``OSError`` (ENOSPC) from ``write``, the temporary file is removed, and the HDF5 library never sees a
+failing write (writing an HDF5 file directly onto a full disk printed 133 lines of HDF5 diagnostics
+and crashed the interpreter with a segfault).
 """
 from __future__ import annotations
 
@@ -14,7 +20,7 @@ import contextlib
 import os
 import tempfile
 
-__all__ = ["atomic_path", "umask"]
+__all__ = ["atomic_path", "atomic_bytes", "atomic_h5", "umask"]
 
 
 def umask() -> int:
@@ -45,3 +51,22 @@ def atomic_path(path, suffix: str = ".tmp"):
         with contextlib.suppress(OSError):
             os.unlink(tmp)
         raise
+
+
+def atomic_bytes(path, data: bytes, suffix: str = ".tmp") -> None:
+    """Write ``data`` to ``path`` atomically (:func:`atomic_path`); an ``OSError`` leaves nothing."""
+    with atomic_path(path, suffix) as tmp, open(tmp, "wb") as fh:
+        fh.write(data)
+        fh.flush()
+
+
+def atomic_h5(path, fill, suffix: str = ".h5") -> None:
+    """An HDF5 file at ``path``: ``fill(f)`` writes into an in-memory ``h5py.File``, whose image then
+    goes to disk by :func:`atomic_bytes` (module docstring: a full disk is one ``OSError``)."""
+    import h5py  # only where an HDF5 file is written
+
+    with h5py.File(f"diffsph-in-memory-{id(fill)}.h5", "w", driver="core", backing_store=False) as f:
+        fill(f)
+        f.flush()
+        image = f.id.get_file_image()
+    atomic_bytes(path, image, suffix)

@@ -19,7 +19,9 @@ kind                accepted
 
 Non-finite numbers (``inf``, ``nan``, which TOML can spell) are refused everywhere: no setting of
 diffsph means infinity, and a NaN passes every ``> 0`` check. ``check(value)`` returns an error text
-or None and runs after the conversion.
+or None and runs after the conversion. ``aliases`` maps an old spelling of a ``str`` choice to its
+name (``{"membrane": "rupture"}``): the value is replaced before the choices are checked, so every
+later reader sees one vocabulary.
 """
 from __future__ import annotations
 
@@ -45,7 +47,8 @@ def _finite_float(v, label: str, what: str = "must be finite") -> float:
 
 
 def coerce(kind: str, value, label: str, *, choices: Optional[tuple] = None,
-           check: Optional[Callable[[Any], Optional[str]]] = None, nonempty: bool = False):
+           check: Optional[Callable[[Any], Optional[str]]] = None, nonempty: bool = False,
+           aliases: Optional[dict] = None):
     """``value`` as ``kind`` (module docstring); errors read ``"<label> must be ..."``."""
     if kind == "float":
         if not _isnum(value):
@@ -63,6 +66,7 @@ def coerce(kind: str, value, label: str, *, choices: Optional[tuple] = None,
     elif kind == "str":
         if not isinstance(value, str):
             raise ConfigError(f"{label} must be a string, got {value!r}")
+        value = (aliases or {}).get(value, value)
         if choices and value not in choices:
             raise ConfigError(f"{label} = {value!r} is not one of {', '.join(choices)}")
     elif kind in ("floats", "float_or_floats"):

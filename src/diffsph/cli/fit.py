@@ -1,8 +1,14 @@
 """The ``diffsph fit`` and ``diffsph grid`` verbs.
 
-    diffsph fit CONFIG.toml [--set section.key=value]... [--json] [--out FIT.h5] [--resume FIT.h5] [--no-progress]
+    diffsph fit CONFIG.toml [--set section.key=value]... [--json] [--out FIT.h5] [--resume FIT.h5]
+                [--progress|--no-progress]
     diffsph grid CONFIG.toml --param NAME=LO:HI:N[:log] ... [--mode frozen|coupled] [--batch-size B]
-                 [--out G.h5] [--png G.png] [--json] [--no-curves]
+                 [--out G.h5] [--png G.png] [--format png|pdf|svg] [--json] [--no-curves]
+
+Before an inert history is run (not cached) and before a coupled stage, a line on stderr says what it
+costs: particles, steps and the cost model's time (:func:`diffsph.host.cost.estimate_steps`). The human
+summary gives every parameter with its unit, the reduced chi^2, and the report's warnings
+(identifiability, profile vs Gauss-Newton, and the frozen mode's neglect of the burn's feedback).
 
 Wiring (cli/main.py): ``COMMANDS["fit"] = (FIT_HELP, add_fit_arguments, run_fit)`` and
 ``COMMANDS["grid"] = (GRID_HELP, add_grid_arguments, run_grid)``.  Handlers return an exit code
@@ -16,17 +22,19 @@ best point so far is saved; ``--resume`` continues).
 """
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 from ..base.errors import DiffsphError
+from ..base.progress import bar
 from ..base.text import dumps
+from ..burn.rates import PARAM_UNITS
 from ..fit import driver, grid
 from ..fit.config import load_fit_config
 from ..fit.fitfile import read_fit_file
 from ..fit.problem import Problem
 from ..plots.landscape import plot_landscape
-from .common import check_out, err, out
+from ..plots.run import FORMATS
+from .common import add_progress, check_out, err, out, progress_setting
 
 FIT_HELP = "fit burn-model parameters to measured intensity curves"
 GRID_HELP = "evaluate the fit loss on a parameter grid (loss landscape)"
@@ -38,7 +46,7 @@ def _add_common(p):
                    help="override one fit-config value (TOML syntax; repeatable), e.g. --set optimizer.max_iter=5 "
                         "or --set 'fit.overrides=[\"numerics.dx=16e-3\"]'")
     p.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
-    p.add_argument("--no-progress", action="store_true", help="no progress bars on stderr")
+    add_progress(p)
     p.add_argument("--no-cache", action="store_true", help="do not read or write cached inert histories")
 
 
@@ -50,26 +58,46 @@ def add_fit_arguments(p) -> None:
     p.add_argument("--resume", metavar="FIT.h5", help="continue the fit saved in this file (same config)")
 
 
+def _unit(name: str) -> str:
+    return PARAM_UNITS.get(name.split("[")[0], "")
+
+
+#: the warning of a fit that stopped in frozen mode (the report's JSON carries mode and final_stage)
+FROZEN_WARNING = ("frozen: the frozen mode integrates the burn along one inert run and neglects the burn's feedback "
+                  "on the flow; the intervals above are statistical only, not this model error (on the shipped exp6 "
+                  "twin the frozen c2 came out ~4x the truth: docs/fitting.md, 'frozen vs coupled'); polish with "
+                  "--set fit.mode=\"frozen+coupled\"")
+
+
 def _human(rep) -> list:
-    lines = [f"fit ({rep['mode']}, {rep['burn_model']}): {rep['reason']} "
-             f"({'converged' if rep['converged'] else 'NOT converged'}), loss {rep['loss']:.6g}, "
+    conv = "converged" if rep.get("converged") else "NOT converged"
+    lines = [f"fit ({rep['mode']}, {rep['burn_model']}): {rep.get('reason')} ({conv}), loss {rep['loss']:.6g}, "
              f"{rep['iterations']} iterations, {rep['forward_evals']} forward-run equivalents, {rep['wall_s']:.1f} s"]
+    if isinstance(rep.get("convergence"), dict) and rep["convergence"]:
+        lines.append("  convergence: " + ", ".join(f"{k} {_val(v)}" for k, v in rep["convergence"].items()))
+    if rep.get("reduced_chi2") is not None:
+        known = "sigma from the data" if rep.get("sigma_known") else "no sigma in the data: residual scatter"
+        lines.append(f"  reduced chi^2 {rep['reduced_chi2']:.4g} with {rep.get('dof', '?')} degrees of freedom ({known})")
     for n, v in rep["params"].items():
         e = rep["stderr"].get(n)
-        es = "n/a" if e is None else f"{e:.3g}"
+        u = _unit(n)
+        us = f" {u}" if u else ""
+        es = "n/a" if e is None else f"{e:.3g}{us}"
         rel = "" if e is None or v == 0 else f" ({abs(e / v):.1%})"
         pr = (rep.get("profile") or {}).get(n)
         pl = ""
         if pr:
             f = lambda q: "open" if q is None else f"{q:.5g}"  # noqa: E731
-            pl = f"   profile-likelihood 1-sigma interval [{f(pr['lower'])}, {f(pr['upper'])}]"
-        lines.append(f"  {n:>10s} = {v:.6g} +- {es}{rel}{pl}")
+            pl = f"   profile-likelihood 1-sigma interval [{f(pr['lower'])}, {f(pr['upper'])}]{us}"
+        lines.append(f"  {n:>10s} = {v:.6g}{us} +- {es}{rel}{pl}")
     names, corr = rep["names"], rep.get("correlation")
     if corr is not None and len(names) > 1:
         lines.append("  correlation: " + "; ".join(f"{names[i]}/{names[j]} {corr[i][j]:+.3f}"
                                                     for i in range(len(names)) for j in range(i + 1, len(names))))
     for i in rep.get("issues", []):
         lines.append(f"  ! {i['kind']}: {i['message']}")
+    if rep.get("final_stage") == "frozen" and rep.get("status") == "ok":
+        lines.append(f"  ! {FROZEN_WARNING}")
     for name, e in rep["experiments"].items():
         extra = ""
         if "tau_b2_cloud_s" in e:
@@ -79,9 +107,18 @@ def _human(rep) -> list:
     fc = rep.get("frozen_vs_coupled")
     if fc:
         d = ", ".join(f"{k} {v:.1%}" for k, v in fc["curve_rel_l2_difference"].items())
+        shift = ", ".join(f"{k} {fc['params_frozen'][k] / v - 1:+.1%}" for k, v in fc["params_coupled"].items()
+                          if v and k in fc["params_frozen"])
         lines.append(f"  frozen vs coupled at the final parameters: curve difference {d}; frozen optimum "
-                     + ", ".join(f"{k}={v:.5g}" for k, v in fc["params_frozen"].items()))
+                     + ", ".join(f"{k}={v:.5g}{(' ' + _unit(k)) if _unit(k) else ''}" for k, v in fc["params_frozen"].items())
+                     + (f" (the frozen mode's bias: {shift})" if shift else ""))
     return lines
+
+
+def _val(v):
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    return str(v)
 
 
 def run_fit(args) -> int:
@@ -92,11 +129,10 @@ def run_fit(args) -> int:
     if args.resume:
         read_fit_file(args.resume)  # a bad file fails before any work
         if dest is None:
-            dest = Path(args.resume)  # keep checkpointing into the file we resume from
-    progress = not args.json and not args.no_progress and sys.stderr.isatty()
-    quiet = args.json
-    outcome = driver.run_fit(fc, out=dest, resume=args.resume, progress=progress,
-                             log=None if quiet else (lambda s: err(f"diffsph: {s}")))
+            dest = Path(check_out(args.resume, "--resume"))  # keep checkpointing into the file we resume from
+    prob = Problem(fc)  # every scene and curve loaded and checked before anything runs
+    outcome = driver.run_fit(fc, out=dest, resume=args.resume, progress=progress_setting(args), problem=prob,
+                             log=lambda s: err(f"diffsph: {s}"))
     rep = outcome.report
     if args.json:
         out(dumps(rep, indent=2))
@@ -124,7 +160,10 @@ def add_grid_arguments(p) -> None:
                    help="grid points per vmapped batch (bounds memory; default 1024 in frozen mode, where it was "
                         "1.5x faster than 256 on 2 cores, and 256 in coupled mode)")
     p.add_argument("--out", metavar="G.h5", help="write the grid (loss, axes, curves) to this HDF5 file, atomically")
-    p.add_argument("--png", metavar="G.png", help="loss-landscape figure (default: next to --out)")
+    p.add_argument("--png", metavar="G.png", help="loss-landscape figure (default: next to --out; its suffix, or "
+                                                  "--format, picks png, pdf or svg)")
+    p.add_argument("--format", choices=FORMATS, default=None, help="format of the default figure next to --out "
+                                                                   "(default png)")
     p.add_argument("--no-curves", action="store_true", help="do not keep the model curves of every point")
 
 
@@ -138,25 +177,32 @@ def run_grid(args) -> int:
     if args.batch_size is not None and args.batch_size < 1:
         raise DiffsphError("grid: --batch-size must be >= 1")
     dest = check_out(args.out) if args.out else None
-    png = check_out(args.png, "--png") if args.png else (dest.with_suffix(".png") if dest else None)
+    png = check_out(args.png, "--png") if args.png else (dest.with_suffix(f".{args.format or 'png'}") if dest else None)
+    if png is not None and png.suffix.lstrip(".").lower() not in FORMATS:
+        raise DiffsphError(f"--png {png}: the figure's suffix must be one of {', '.join('.' + f for f in FORMATS)}")
+    if png is not None and png != dest:
+        check_out(str(png), "--png")
     mode = args.mode or ("coupled" if fc.mode == "coupled" else "frozen")
     prob = Problem(fc)
     for a in axes:
         if a.experiment is not None and a.field in prob.names and a.name not in prob.space.names:
             raise DiffsphError(f"--param {a.name}: {a.field} is shared in this config; use --param {a.field}=...")
-    prob.prepare()
-    progress = (not args.json and not args.no_progress and sys.stderr.isatty())
+    progress = progress_setting(args)
+    driver.prepare_problem(prob, progress=progress, log=lambda s: err(f"diffsph: {s}"))
+    n_points = 1
+    for a in axes:
+        n_points *= a.n
+    pbar = bar(n_points, desc=f"grid ({mode})", unit="point", progress=progress)
 
     def show(i, total):
-        if progress:
-            sys.stderr.write(f"\r  grid: {i}/{total} points")
-            sys.stderr.flush()
+        pbar.update(i - pbar.n)
 
     batch = args.batch_size or (1024 if mode == "frozen" else 256)
-    res = grid.evaluate_grid(prob, axes, mode=mode, batch_size=batch, keep_curves=not args.no_curves,
-                             progress=show)
-    if progress:
-        sys.stderr.write("\n")
+    try:
+        res = grid.evaluate_grid(prob, axes, mode=mode, batch_size=batch, keep_curves=not args.no_curves,
+                                 progress=show)
+    finally:
+        pbar.close()
     if dest is not None:
         grid.write_grid_file(dest, res, prob, fc.text)
     if png is not None:
@@ -166,9 +212,11 @@ def run_grid(args) -> int:
         out(dumps(s, indent=2))
     else:
         b = s["best"]
-        out(f"grid ({mode}): {s['n_points']} points in {s['wall_s']:.2f} s ({s['points_per_s']:.4g} points/s after "
-             f"{s['compile_s']:.1f} s compile, batch {s['batch_size']} on {s['n_devices']} device(s))")
-        out("  best: loss " + f"{b['loss']:.6g} at " + ", ".join(f"{k}={v:.6g}" for k, v in b["params"].items()))
+        rate = "n/a" if s["points_per_s"] is None else f"{s['points_per_s']:.4g}"
+        out(f"grid ({mode}): {s['n_points']} points in {s['wall_s']:.2f} s ({rate} points/s over the {s['run_s']:.3g} s "
+            f"of evaluation, after {s['compile_s']:.1f} s compile; batch {s['batch_size']} on {s['n_devices']} device(s))")
+        out("  best: loss " + f"{b['loss']:.6g} at " + ", ".join(
+            f"{k}={v:.6g}{(' ' + _unit(k)) if _unit(k) else ''}" for k, v in b["params"].items()))
     for p in (dest, png):
         if p is not None:
             err(f"wrote {p}")

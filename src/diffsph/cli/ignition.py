@@ -12,14 +12,13 @@ Wiring (cli/main.py): ``COMMANDS["ignition"] = (HELP, add_arguments, run)``.
 """
 from __future__ import annotations
 
-import sys
-
 from ..base.errors import ConfigError
 from ..base.text import dumps
 from ..host.api import run as run_scene
+from ..host.cost import estimate_run
 from ..host.ignition import estimate
-from ..scenes import load_scene
-from .common import add_set
+from ..scenes import build, load_scene
+from .common import Watch, add_progress, add_set, announce, progress_setting, write
 
 HELP = "estimate the particle ignition temperature from an inert run (paper section 4.2)"
 
@@ -32,7 +31,7 @@ def add_arguments(p) -> None:
     p.add_argument("--step", type=int, default=4, metavar="N",
                    help="which rise of the maximum gas temperature marks ignition (default 4, the paper's)")
     p.add_argument("--json", action="store_true", help="print the estimate as JSON on stdout")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    add_progress(p)
 
 
 def _fmt_ms(t):
@@ -48,8 +47,17 @@ def run(args) -> int:
         raise ConfigError(f"ignition: scene {args.scene!r} is not a shock tube (scene.kind = {cfg['scene']['kind']!r})")
     if args.step < 1:
         raise ConfigError("ignition: --step must be >= 1")
-    progress = not args.json and not args.no_progress and sys.stderr.isatty()
-    res = run_scene(cfg, progress=progress, check=True)
+    if args.observed_time is not None and not (args.observed_time == args.observed_time
+                                               and abs(args.observed_time) != float("inf")):
+        raise ConfigError(f"ignition: --observed-time {args.observed_time!r} is not a finite time")
+    if args.observed_time is not None and not 0 <= args.observed_time <= cfg["run"]["t_end"]:
+        raise ConfigError(f"ignition: --observed-time {args.observed_time:g} s lies outside the run "
+                          f"[0, run.t_end = {cfg['run']['t_end']:g} s]")
+    setup = build(cfg)
+    est = estimate_run(setup)
+    what = f"{cfg['scene']['name']} (inert)"
+    announce(what, est)
+    res = run_scene(cfg, progress=progress_setting(args), check=True, setup=setup, watch=Watch(what, est))
     try:
         e = estimate(res.records, cfg, observed_time_s=args.observed_time, step=args.step)
     except ValueError as err:
@@ -58,9 +66,9 @@ def run(args) -> int:
     e["step_used"] = args.step
     e["max_relative_velocity_m_s"] = res.summary.get("max_relative_velocity_m_s")
     if args.json:
-        sys.stdout.write(dumps(e, indent=2) + "\n")
+        write(dumps(e, indent=2) + "\n")
         return 0
-    out = sys.stdout.write
+    out = write
     tr = e["t_reflection_s"]
     out(f"{e['scene']}: inert run to t = {float(res.records['t'][-1]) * 1e3:.3f} ms, "
         f"shock reflection at the end wall at {_fmt_ms(tr).strip()}\n")

@@ -20,7 +20,6 @@ is one more entry. The verb modules import JAX-heavy code inside their handlers 
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 
 from .. import __version__
@@ -28,7 +27,8 @@ from ..base.errors import DiffsphError, SimulationError
 from . import fit as fit_cmds
 from . import ignition as ignition_cmds
 from . import run as run_cmds
-from .common import EXIT_OK, EXIT_SIMULATION, EXIT_USAGE, Parser, UsageError, err, one_line
+from .common import (EXIT_OK, EXIT_SIMULATION, EXIT_USAGE, Parser, StdoutError, UsageError, err, one_line,
+                     silence_stdout, write)
 
 COMMANDS = {
     "run": ("run a scene and print its summary", run_cmds.configure_run, run_cmds.cmd_run),
@@ -63,26 +63,38 @@ def main(argv: list[str] | None = None) -> int:
         args = parser.parse_args(argv)
         if getattr(args, "handler", None) is None:
             raise UsageError(f"a command is required ({', '.join(COMMANDS)}); see diffsph --help")
-        return args.handler(args)
+        rc = args.handler(args)
+        write("")  # flush what a verb wrote without flushing, inside this try
+        return rc
     except SystemExit as e:  # --help / --version
+        try:
+            write("")
+        except StdoutError as s:
+            err(f"diffsph: error: {one_line(s)}")
+            silence_stdout()
+            return EXIT_USAGE
         return e.code if isinstance(e.code, int) else (0 if e.code is None else EXIT_USAGE)
     except SimulationError as e:
         err(f"diffsph: error: {one_line(e)}")
         return EXIT_SIMULATION
+    except StdoutError as e:
+        err(f"diffsph: error: {one_line(e)}")
+        silence_stdout()
+        return EXIT_USAGE
     except DiffsphError as e:
         err(f"diffsph: error: {one_line(e)}")
         return EXIT_USAGE
     except BrokenPipeError:
         # the reader went away (`diffsph export ... | head`): not an error
-        try:
-            devnull = os.open(os.devnull, os.O_WRONLY)
-            os.dup2(devnull, sys.stdout.fileno())
-        except (OSError, ValueError):
-            pass
+        silence_stdout()
         return EXIT_OK
     except KeyboardInterrupt:
         err("diffsph: interrupted")
         return 130
+    except OSError as e:  # a file diffsph could not read or write that no check above foresaw
+        name = f" ({e.filename})" if getattr(e, "filename", None) else ""
+        err(f"diffsph: error: {e.strerror or one_line(e)}{name}")
+        return EXIT_USAGE
 
 
 if __name__ == "__main__":  # pragma: no cover

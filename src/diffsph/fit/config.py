@@ -6,7 +6,8 @@ Layout (every key but the experiments' ``name``/``scene``/``curve`` has a defaul
     mode = "frozen+coupled"      # frozen | coupled | frozen+coupled (frozen fit, then a coupled polish)
     burn_model = "oh"            # kv | oh | kin | tot  (scene burn.model: K&V, O&H, kinetic, total)
     window = [-0.5e-3, 4.0e-3]   # [s] on the data clock (time zero: see time_reference)
-    time_reference = "reflection"   # reflection (incident shock at the end wall) | membrane (t = 0)
+    time_reference = "reflection"   # reflection (incident shock at the end wall) | rupture (the membrane's,
+                                 # t = 0 of the simulation; "membrane" is accepted as its old name)
     exposure = 40e-6             # [s] camera exposure the model curve is averaged over (0: none)
     fit_baseline = true          # fit a constant camera background besides the scale
     observable = "burn_rate"     # burn_rate | burn_rate_rad
@@ -64,8 +65,12 @@ Layout (every key but the experiments' ``name``/``scene``/``curve`` has a defaul
     exposure = 40e-6             # optional, default fit.exposure
 
 Every problem raises :class:`~diffsph.base.errors.ConfigError` naming the file and the key
-(``exp6.toml: params.T_ign: init 900 lies outside bounds [650, 800]``); the CLI turns it into exit
-code 2 before anything is run or written.
+(``exp6.toml: params.T_ign: init 900 lies outside bounds [650, 800]``), or the ``--set`` text when an
+override caused it (``--set params.T_ign.init=900: ...``); the CLI turns it into exit code 2 before
+anything is run or written.
+
+Time references share the scene's vocabulary (``burn.time_reference``): ``reflection | rupture``.
+``membrane`` (this file's spelling before) is read as ``rupture``.
 """
 from __future__ import annotations
 
@@ -100,6 +105,13 @@ class Key:
     check: Optional[Callable[[Any], Optional[str]]] = None
     choices: Optional[tuple] = None
     required: bool = False
+    aliases: Optional[dict] = None  # old spelling -> name (base.values.coerce)
+
+
+#: the time references: the scene's vocabulary (scenes.schema burn.time_reference); "membrane" was this
+#: file's name for the rupture before the two were made one
+TIME_REFERENCES = ("reflection", "rupture")
+TIME_REFERENCE_ALIASES = {"membrane": "rupture"}
 
 
 def _pos(v):
@@ -142,7 +154,8 @@ FIT_SCHEMA: dict[str, dict[str, Key]] = {
         "mode": Key("str", "frozen+coupled", "fidelity", choices=MODES),
         "burn_model": Key("str", "oh", "burn model", choices=("kv", "oh", "kin", "tot")),
         "window": Key("floats", [-0.5e-3, 4.0e-3], "fit window on the data clock [s]", _pair),
-        "time_reference": Key("str", "reflection", "data time zero", choices=("reflection", "membrane")),
+        "time_reference": Key("str", "reflection", "data time zero", choices=TIME_REFERENCES,
+                              aliases=TIME_REFERENCE_ALIASES),
         "exposure": Key("float", 0.0, "camera exposure [s]", _nonneg),
         "fit_baseline": Key("bool", True, "fit a constant background"),
         "observable": Key("str", "burn_rate", "model intensity", choices=("burn_rate", "burn_rate_rad")),
@@ -177,7 +190,7 @@ EXPERIMENT_KEYS = {
     "curve": Key("str", None, "measured curve file", required=True),
     "overrides": Key("strs", [], "scene overrides"),
     "T_ign": Key("float", None, "fixed or start T_ign [K]", _pos),
-    "time_reference": Key("str", None, "data time zero", choices=("reflection", "membrane")),
+    "time_reference": Key("str", None, "data time zero", choices=TIME_REFERENCES, aliases=TIME_REFERENCE_ALIASES),
     "time_shift": Key("float", 0.0, "added to the file's times [s]"),
     "exposure": Key("float", None, "camera exposure [s]", _nonneg),
 }
@@ -187,21 +200,32 @@ LOG_DEFAULT = ("K", "c2", "Z_hyb")
 
 def _coerce(key: Key, value, where: str):
     """One fit-config value checked against its Key (the one coercer, :func:`diffsph.base.values.coerce`)."""
-    return coerce(key.kind, value, where, choices=key.choices, check=key.check, nonempty=key.kind == "floats")
+    return coerce(key.kind, value, where, choices=key.choices, check=key.check, nonempty=key.kind == "floats",
+                  aliases=key.aliases)
 
 
-def _table(raw, name, keys, where):
+def _label(where, src, *dotted) -> str:
+    """The source to name in an error about the keys ``dotted``: the ``--set`` text that gave the first
+    of them (``src``: dotted key -> "--set ..."), else the file."""
+    for d in dotted:
+        for k, lab in (src or {}).items():
+            if k == d or k.startswith(d + ".") or d.startswith(k + "."):
+                return lab
+    return where
+
+
+def _table(raw, name, keys, where, src=None):
     if not isinstance(raw, dict):
-        raise ConfigError(f"{where}: [{name}] must be a table")
+        raise ConfigError(f"{_label(where, src, name)}: [{name}] must be a table")
     out = {}
     for k, v in raw.items():
         if k not in keys:
-            raise ConfigError(f"{where}: unknown key {name}.{k} (known: {', '.join(keys)})")
-        out[k] = _coerce(keys[k], v, f"{where}: {name}.{k}")
+            raise ConfigError(f"{_label(where, src, f'{name}.{k}')}: unknown key {name}.{k} (known: {', '.join(keys)})")
+        out[k] = _coerce(keys[k], v, f"{_label(where, src, f'{name}.{k}')}: {name}.{k}")
     for k, key in keys.items():
         if k not in out:
             if key.required:
-                raise ConfigError(f"{where}: {name}.{k} is required")
+                raise ConfigError(f"{_label(where, src, name)}: {name}.{k} is required")
             out[k] = copy.deepcopy(key.default)
     return out
 
@@ -306,27 +330,29 @@ def parse_fit_config(text: str, where: str = "<fit config>", base_dir=None, over
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(f"{where}: not valid TOML: {e}") from None
+    src = {}  # dotted key -> the --set text that set it (errors name it instead of the file)
     for o in overrides:
         k, v = parse_override(o)
         _set_nested(raw, k, v, f"--set {o}")
+        src[k] = f"--set {o}"
     base_dir = Path(base_dir) if base_dir is not None else Path(".")
     known = list(FIT_SCHEMA) + ["burn", "params", "experiment"]
     for sec in raw:
         if sec not in known:
-            raise ConfigError(f"{where}: unknown section [{sec}] (known: {', '.join(known)})")
-    fit = _table(raw.get("fit", {}), "fit", FIT_SCHEMA["fit"], where)
-    opt = _table(raw.get("optimizer", {}), "optimizer", FIT_SCHEMA["optimizer"], where)
+            raise ConfigError(f"{_label(where, src, sec)}: unknown section [{sec}] (known: {', '.join(known)})")
+    fit = _table(raw.get("fit", {}), "fit", FIT_SCHEMA["fit"], where, src)
+    opt = _table(raw.get("optimizer", {}), "optimizer", FIT_SCHEMA["optimizer"], where, src)
     if fit["mode"] == "coupled" and "lambda0" not in (raw.get("optimizer") or {}):
         # the first stage is coupled: the polish's damping (0.3 on the rough coupled loss took 110
         # evaluations on the O&H twin against 42 with 1.0; docs/fitting.md "Methods")
         opt["lambda0"] = FIT_SCHEMA["polish"]["lambda0"].default
-    pol = _table(raw.get("polish", {}), "polish", FIT_SCHEMA["polish"], where)
-    unc = _table(raw.get("uncertainty", {}), "uncertainty", FIT_SCHEMA["uncertainty"], where)
-    burn = _burn_section(raw.get("burn", {}), where)
+    pol = _table(raw.get("polish", {}), "polish", FIT_SCHEMA["polish"], where, src)
+    unc = _table(raw.get("uncertainty", {}), "uncertainty", FIT_SCHEMA["uncertainty"], where, src)
+    burn = _burn_section(raw.get("burn", {}), where, src)
     stages = ("optimizer",) + (("polish",) if fit["mode"] == "frozen+coupled" else ())
     for name, s in zip(stages, (opt, pol)):
         if s["method"] == "optx-lm":  # refused here, before any run, when the extra is missing
-            require("optx", f"{where}: {name}.method = \"optx-lm\"")
+            require("optx", f"{_label(where, src, name + '.method')}: {name}.method = \"optx-lm\"")
 
     exps_raw = raw.get("experiment")
     if exps_raw is None:
@@ -359,48 +385,49 @@ def parse_fit_config(text: str, where: str = "<fit config>", base_dir=None, over
 
     params_raw = raw.get("params", {})
     if not isinstance(params_raw, dict):
-        raise ConfigError(f"{where}: [params] must be a table of [params.NAME] tables")
+        raise ConfigError(f"{_label(where, src, 'params')}: [params] must be a table of [params.NAME] tables")
     if not params_raw:
         raise ConfigError(f"{where}: no free parameters: add at least one [params.NAME] table "
                           f"(NAME one of {', '.join(PARAM_NAMES)})")
     params, names = [], set()
     for name, tbl in params_raw.items():
+        here = _label(where, src, f"params.{name}")
         canon = canonical_name(name)
         if canon is None:
             alias = ", ".join(a for a, c in ALIASES.items() if c)
-            raise ConfigError(f"{where}: [params.{name}]: unknown parameter {name!r} "
+            raise ConfigError(f"{here}: [params.{name}]: unknown parameter {name!r} "
                               f"(known: {', '.join(PARAM_NAMES)}; aliases {alias})")
         if canon in names:
-            raise ConfigError(f"{where}: [params.{name}]: parameter {canon} is given twice")
+            raise ConfigError(f"{here}: [params.{name}]: parameter {canon} is given twice")
         names.add(canon)
-        t = _table(tbl, f"params.{name}", PARAM_KEYS, where)
+        t = _table(tbl, f"params.{name}", PARAM_KEYS, where, src)
         if len(t["bounds"]) != 2 or not t["bounds"][0] < t["bounds"][1]:
-            raise ConfigError(f"{where}: params.{name}.bounds = {t['bounds']} must be [lo, hi] with lo < hi")
+            raise ConfigError(f"{here}: params.{name}.bounds = {t['bounds']} must be [lo, hi] with lo < hi")
         lo, hi = t["bounds"]
         scale = t["scale"] or ("log" if canon in LOG_DEFAULT else "linear")
         if scale == "log" and lo <= 0:
-            raise ConfigError(f"{where}: params.{name}: scale = \"log\" needs bounds > 0, got lo = {lo:g}")
+            raise ConfigError(f"{here}: params.{name}: scale = \"log\" needs bounds > 0, got lo = {lo:g}")
         shared = t["shared"] if t["shared"] is not None else (canon != "T_ign" or n_exp == 1)
         init = t["init"]
         if isinstance(init, list):
             if shared and len(init) != 1:
-                raise ConfigError(f"{where}: params.{name}.init: a shared parameter takes one value, got {len(init)}")
+                raise ConfigError(f"{here}: params.{name}.init: a shared parameter takes one value, got {len(init)}")
             if not shared and len(init) not in (1, n_exp):
-                raise ConfigError(f"{where}: params.{name}.init: give one value or {n_exp} (one per experiment), "
+                raise ConfigError(f"{here}: params.{name}.init: give one value or {n_exp} (one per experiment), "
                                   f"got {len(init)}")
             vals = init
         else:
             vals = [init]
         for v in vals:
             if not lo < v < hi:
-                raise ConfigError(f"{where}: params.{name}: init {v:g} lies outside bounds [{lo:g}, {hi:g}] "
+                raise ConfigError(f"{here}: params.{name}: init {v:g} lies outside bounds [{lo:g}, {hi:g}] "
                                   "(it must be strictly inside)")
         if not shared and canon == "T_ign" and not isinstance(init, list):
             # per-experiment starts from the experiments' T_ign where given
             per = [e.T_ign if e.T_ign is not None else init for e in experiments]
             for e, v in zip(experiments, per):
                 if not lo < v < hi:
-                    raise ConfigError(f"{where}: experiment {e.name!r}: T_ign = {v:g} (the start of params.{name}) "
+                    raise ConfigError(f"{here}: experiment {e.name!r}: T_ign = {v:g} (the start of params.{name}) "
                                       f"lies outside bounds [{lo:g}, {hi:g}]")
             init = per if n_exp > 1 else per[0]
         elif isinstance(init, list) and len(init) == 1:
@@ -410,19 +437,21 @@ def parse_fit_config(text: str, where: str = "<fit config>", base_dir=None, over
                      uncertainty=unc, experiments=experiments)
 
 
-def _burn_section(raw, where) -> dict:
+def _burn_section(raw, where, src=None) -> dict:
     """The [burn] table as scene burn.* values (preset expanded into the parameter values)."""
     if not isinstance(raw, dict):
-        raise ConfigError(f"{where}: [burn] must be a table")
+        raise ConfigError(f"{_label(where, src, 'burn')}: [burn] must be a table")
     keys = {k for k in SCHEMA["burn"] if k != "model"}
     out = {}
     for k, v in raw.items():
+        lab = _label(where, src, f"burn.{k}")
         if k == "model":
-            raise ConfigError(f"{where}: burn.model: give the burn model as fit.burn_model")
+            raise ConfigError(f"{lab}: burn.model: give the burn model as fit.burn_model")
         if k not in keys:
-            raise ConfigError(f"{where}: unknown key burn.{k} (known: {', '.join(sorted(keys))})")
-        out[k] = coerce_key("burn", k, v, where)
+            raise ConfigError(f"{lab}: unknown key burn.{k} (known: {', '.join(sorted(keys))})")
+        out[k] = coerce_key("burn", k, v, lab)
     name = out.pop("preset", "")
+    where = _label(where, src, "burn.preset")
     if name:
         if name not in PRESETS and not str(name).isdigit():
             raise ConfigError(f"{where}: burn.preset = {name!r} is not one of {', '.join(PRESETS)}")

@@ -35,6 +35,7 @@ from __future__ import annotations
 import math
 import os
 import re
+from pathlib import Path
 from typing import NamedTuple, Optional
 
 import h5py
@@ -432,3 +433,19 @@ def write_curve_csv(path, t, y, sigma=None) -> None:
         fh.write(",".join(cols) + "\n")
         for row in data:
             fh.write(",".join(repr(float(v)) for v in row) + "\n")
+
+
+def synthetic_truth(curve_path) -> Optional[dict]:
+    """The true parameters of a SYNTHETIC curve: ``{name: value}`` from the sidecar ``<curve>.json`` that
+    ``fitting/make_synthetic.py`` writes beside it (``"synthetic": true``, ``true_parameters``), or None
+    (no sidecar, not synthetic, unreadable). Measured data have no truth: never invent one."""
+    import json
+
+    p = Path(str(curve_path).split(":/", 1)[0]).with_suffix(".json")
+    try:
+        d = json.loads(p.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    if not isinstance(d, dict) or d.get("synthetic") is not True or not isinstance(d.get("true_parameters"), dict):
+        return None
+    return {str(k): float(v) for k, v in d["true_parameters"].items() if isinstance(v, (int, float))}

@@ -31,16 +31,22 @@ import sys
 import time
 from typing import Optional
 
+import jax
+import jax.numpy as jnp
+import numpy as np
+
 from ..base.errors import ConfigError
 from .fitfile import fingerprint, read_fit_file, write_fit_file
 from .optimize import minimize
 from .problem import Problem
 from .profile import profile_intervals
+from ..base.progress import bar, human_seconds
+from ..host.cost import estimate_steps
 from .progress import ProgressBar
 from .report import add_profile, compare_modes, fit_report
 from .uncertainty import fit_uncertainty
 
-__all__ = ["Problem", "FitOutcome", "run_fit", "EXIT"]
+__all__ = ["Problem", "FitOutcome", "run_fit", "prepare_problem", "coupled_estimate", "EXIT"]
 
 EXIT = {"ok": 0, "nonfinite": 3, "interrupted": 130}
 
@@ -87,12 +93,60 @@ class _Checkpointer:
             self.bar.close()
 
 
+def coupled_estimate(prob, settings, n_params: int) -> str:
+    """The line printed before a coupled stage: each evaluation's reactive run (steps, particles, the
+    cost model's time) and the stage's bound, ``max_iter`` iterations of one residual and one Jacobian
+    (``jac = fd``: 2p runs; fwd/jvp: about p + 1 runs' worth; rev: about 3)."""
+    steps = [int(e.n_rec * e.history.n_sub) for e in prob.experiments]
+    per = sum(estimate_steps(n, int(e.setup.meta["particles"]), int(e.setup.meta["cloud_particles"]), burn=True,
+                             compile=False)["wall_s"] for n, e in zip(steps, prob.experiments))
+    jac_runs = {"fd": 2 * n_params, "fwd": n_params + 1, "jvp": n_params + 1, "rev": 3}.get(settings["jac"], n_params + 1)
+    bound = settings["max_iter"] * (1 + jac_runs) * per
+    return (f"coupled stage: each evaluation is a reactive run of {' + '.join(map(str, steps))} steps "
+            f"(estimated {human_seconds(per)} after compiling); at most {settings['max_iter']} iterations of "
+            f"1 + {jac_runs} runs (jac = {settings['jac']}): at most {human_seconds(bound)} "
+            "(cost model, benchmarks/cost_model.py)")
+
+
 def _stage_dict(res, wall, names) -> dict:
     return dict(method=res.method, reason=res.reason, converged=bool(res.converged), loss=float(res.loss),
                 iterations=int(res.iterations), forward_evals=int(res.forward_evals), n_residual=int(res.n_residual),
                 n_jacobian=int(res.n_jacobian), n_gradient=int(res.n_gradient), wall_s=float(wall),
                 params={n: float(v) for n, v in zip(names, res.theta)},
                 history=[float(h) for h in res.history], eval_history=[int(e) for e in res.eval_history])
+
+
+def prepare_problem(prob, progress=False, log=None):
+    """Run (or load) every experiment's inert history, each announced first through ``log``: cached, or
+    its particles, steps and the cost model's time (:func:`diffsph.host.cost.estimate_steps`), with a
+    progress bar in simulated milliseconds (:mod:`diffsph.base.progress`)."""
+    log = log or (lambda s: None)
+    if prob.prepared:
+        return prob
+    bars = {}
+
+    def inert_progress(name, t):
+        b = bars.get(name)
+        if b is not None:
+            b.update(max(0.0, t * 1e3 - b.n))
+
+    for e in prob.experiments:
+        plan = e.inert_plan()
+        if plan["cached"]:
+            log(f"inert history of {e.name} ({e.cfg['scene']['name']}): cached")
+            continue
+        est = estimate_steps(plan["steps"], plan["particles"], plan["cloud_particles"])
+        log(f"inert history of {e.name} ({e.cfg['scene']['name']}): {plan['particles']} gas + "
+            f"{plan['cloud_particles']} cloud particles, about {plan['steps']} steps of dt = {e.model.dt:.3g} s; "
+            f"estimated {human_seconds(est['wall_s'])} ({est['method']})")
+        bars[e.name] = bar(round(plan["t_end_s"] * 1e3, 3), desc=f"inert {e.name}", unit="ms", progress=progress,
+                           bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} ms [{elapsed}<{remaining}]")
+    try:
+        prob.prepare(progress=inert_progress)
+    finally:
+        for b in bars.values():
+            b.close()
+    return prob
 
 
 class FitOutcome:
@@ -124,16 +178,7 @@ def run_fit(fc, *, out=None, resume=None, progress: bool = False, callback=None,
             raise ConfigError(f"--resume {resume}: the file was written by a different fit (parameters, bounds, "
                               "mode, experiments or window differ)")
     prob = problem or Problem(fc, curves=curves)
-    if not prob.prepared:
-        def inert_progress(name, t):
-            if progress and sys.stderr.isatty():
-                sys.stderr.write(f"\r  inert run {name}: t = {t * 1e3:.2f} ms")
-                sys.stderr.flush()
-        for e in prob.experiments:
-            log(f"inert history of {e.name} ({e.cfg['scene']['name']}, dt = {e.model.dt:.3g} s)")
-        prob.prepare(progress=inert_progress)
-        if progress and sys.stderr.isatty():
-            sys.stderr.write("\n")
+    prepare_problem(prob, progress=progress, log=log)
     space = prob.space
     stages = _stages(fc.mode)
     stage_results, stage_reports = {}, {}
@@ -144,7 +189,8 @@ def run_fit(fc, *, out=None, resume=None, progress: bool = False, callback=None,
         if out is None:
             return
         write_fit_file(out, fc=fc, prob=prob, status=status, stage_reports=stage_reports, stage_results=stage_results,
-                       running=(stage, info), report=final_report, uncertainty=unc, header=header)
+                       running=(stage, info), report=final_report, uncertainty=unc, header=header,
+                       start_curves=start_curves, start_stage=stages[0])
 
     def live(stage, info):
         write("running", stage, info)
@@ -152,6 +198,16 @@ def run_fit(fc, *, out=None, resume=None, progress: bool = False, callback=None,
     z = space.z0()
     status = "ok"
     res = None
+    # the model at the start (first stage's fidelity, scale and baseline fitted): the fit file keeps it
+    # beside the fitted curve, so a plot shows how far the fit moved
+    start_curves = None
+    try:
+        _r0, aux0 = jax.jit(prob.residual_fn(stages[0]))(jnp.asarray(z), prob.data(stages[0]))
+        start_curves = [np.asarray(c, float) for c in aux0["curves"]]
+    except KeyboardInterrupt:
+        raise
+    except Exception:  # noqa: BLE001  (a start the model cannot evaluate: the fit itself will say so)
+        start_curves = None
     for i, stage in enumerate(stages):
         s = _stage_settings(fc, i)
         method = s["method"]
@@ -166,8 +222,10 @@ def run_fit(fc, *, out=None, resume=None, progress: bool = False, callback=None,
                 log(f"stage {stage}: resuming at iteration {resume_dict['iterations']}")
         r_fn = prob.residual_fn(stage)
         data = prob.data(stage)
-        bar = ProgressBar(s["max_iter"], names=space.names) if progress else None
-        cb = _Checkpointer(live if out is not None else None, stage, space.names, bar, callback)
+        if stage == "coupled":
+            log(coupled_estimate(prob, s, len(space.names)))
+        pbar = ProgressBar(s["max_iter"], names=space.names, progress=progress, desc=f"{stage} fit")
+        cb = _Checkpointer(live if out is not None else None, stage, space.names, pbar, callback)
         max_iter = s["max_iter"]
         if prev is not None and prev.get("done"):
             max_iter = int(resume_dict["iterations"])  # nothing new: evaluate and report
@@ -176,8 +234,11 @@ def run_fit(fc, *, out=None, resume=None, progress: bool = False, callback=None,
         jac = prob.jac_arg(stage, s["jac"], s["fd_step"]) if method in ("lm",) else "fwd"
         if method == "optx-lm" and s["jac"] != "fwd":
             raise ConfigError(f"{'optimizer' if i == 0 else 'polish'}.method = \"optx-lm\" supports only jac = \"fwd\"")
-        res = minimize(method, r_fn, z, max_iter=max_iter, tol=s["tol"], gtol=s["gtol"], callback=cb,
-                       jac=jac, has_aux=True, args=data, space=space, options=_options(method, s), **kw)
+        try:
+            res = minimize(method, r_fn, z, max_iter=max_iter, tol=s["tol"], gtol=s["gtol"], callback=cb,
+                           jac=jac, has_aux=True, args=data, space=space, options=_options(method, s), **kw)
+        finally:
+            cb.close()
         wall = time.perf_counter() - t0
         if prev is not None and prev.get("done"):
             res = _restore_reason(res, prev)

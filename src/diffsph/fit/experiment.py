@@ -7,7 +7,7 @@ An :class:`Experiment` ties together
 * the measured curve (:func:`diffsph.fit.data.load_curve`, windowed on the data clock),
 * the time reference: data time zero is the incident shock's reflection at the end wall
   (``time_reference = "reflection"``, measured in the inert run exactly as ``diffsph run``
-  reports ``t_reflection_s``) or the membrane rupture (``"membrane"``, the simulation clock);
+  reports ``t_reflection_s``) or the membrane rupture (``"rupture"``, the simulation clock; ``"membrane"`` is its old name);
   ``time_shift`` [s] is added to the file's times first,
 * the camera exposure: the model curve is averaged over ``[t - e/2, t + e/2]`` around each
   frame's time stamp (``exposure = 0``: sampled instantaneously),
@@ -34,12 +34,13 @@ import numpy as np
 
 from ..base.errors import ConfigError
 from ..burn.rates import PARAM_UNITS, BurnParams
+from ..exact.shocktube import arrival_times, ideal_shock_tube
 from ..scenes import build, load_scene
 from .coupled import coupled_curve_fn
 from .data import load_curve
 from .data import window as clip
 from .frozen import frozen_curve_fn, frozen_parcels
-from .history import run_inert_history
+from .history import cache_path, run_inert_history
 
 __all__ = ["PARAM_NAMES", "ALIASES", "UNITS", "canonical_name", "burn_params", "sample_curve", "ExperimentSpec",
            "Experiment"]
@@ -142,6 +143,31 @@ class Experiment:
     def settings(self):
         return self.model.burn
 
+    def _history_end(self):
+        """(t_end, after_reflection) of :meth:`prepare`'s inert history."""
+        end = self.curve.t[-1] + 0.5 * self.spec.exposure + 4 * self.history_dt
+        if self.spec.time_reference == "reflection":
+            return None, max(end, 0.0) + 1e-5
+        return end + 1e-5, None
+
+    def inert_plan(self) -> dict:
+        """What :meth:`prepare` will run before it runs: ``{cached, steps, particles, cloud_particles}``.
+        ``steps`` to the history's end; with the reflection as time zero that end is the ideal
+        shock tube's reflection time (:func:`diffsph.exact.shocktube.arrival_times`) plus the window
+        and the 0.2 ms the measurement waits past the rise."""
+        t_end, after = self._history_end()
+        path = cache_path(self.setup, self.cfg, t_end=t_end, after_reflection=after, history_dt=self.history_dt,
+                          chunk_dt=self.chunk_dt) if self.use_cache else None
+        if t_end is None:
+            c = self.cfg
+            st = ideal_shock_tube(c["left"]["p"], c["left"]["rho"], c["right"]["p"], c["right"]["rho"],
+                                  c["gas"]["gamma"], c["gas"]["R"])
+            t_refl = arrival_times([], c["domain"]["x_membrane"], c["domain"]["x_max"], st).t_end
+            t_end = t_refl + after + 2e-4 + self.chunk_dt
+        m = self.setup.meta
+        return dict(cached=bool(path is not None and path.is_file()), steps=int(math.ceil(t_end / float(self.model.dt))),
+                    particles=int(m["particles"]), cloud_particles=int(m["cloud_particles"]), t_end_s=float(t_end))
+
     def prepare(self, T_low: float, margin: Optional[float] = None, progress=None) -> "Experiment":
         """Run (or load) the inert history and choose the start record for ``T_ign >= T_low``.
 
@@ -149,16 +175,11 @@ class Experiment:
         widths for the smooth switch (its tail there is exp(-12) = 6e-6), 1 K for the sharp one.
         """
         e = self.spec.exposure
-        end = self.curve.t[-1] + 0.5 * e + 4 * self.history_dt
         if self.history is None:
-            if self.spec.time_reference == "reflection":
-                h = run_inert_history(self.setup, self.cfg, after_reflection=max(end, 0.0) + 1e-5,
-                                      history_dt=self.history_dt, chunk_dt=self.chunk_dt,
-                                      use_cache=self.use_cache, progress=progress)
-            else:
-                h = run_inert_history(self.setup, self.cfg, t_end=end + 1e-5, history_dt=self.history_dt,
-                                      chunk_dt=self.chunk_dt, use_cache=self.use_cache, progress=progress)
-            self.history = h
+            t_end, after = self._history_end()
+            self.history = run_inert_history(self.setup, self.cfg, t_end=t_end, after_reflection=after,
+                                             history_dt=self.history_dt, chunk_dt=self.chunk_dt,
+                                             use_cache=self.use_cache, progress=progress)
         h = self.history
         self.t_ref = h.t_reflection if self.spec.time_reference == "reflection" else 0.0
         if math.isnan(self.t_ref):

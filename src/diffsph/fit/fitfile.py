@@ -9,11 +9,11 @@ import h5py
 import numpy as np
 
 from .. import __version__
-from ..base.atomic import atomic_path
+from ..base.atomic import atomic_h5
 from ..base.errors import DiffsphError
 from ..base.text import jsonable
 
-__all__ = ["FIT_FORMAT", "FIT_FORMAT_VERSION", "fingerprint", "atomic_h5", "write_fit_file", "read_fit_file"]
+__all__ = ["FIT_FORMAT", "FIT_FORMAT_VERSION", "fingerprint", "write_fit_file", "read_fit_file"]
 
 FIT_FORMAT = "diffsph-fit"
 FIT_FORMAT_VERSION = 1
@@ -27,14 +27,8 @@ def fingerprint(fc) -> str:
     return json.dumps(d, sort_keys=True)
 
 
-def atomic_h5(path, fill) -> None:
-    path = Path(path)
-    with atomic_path(path, ".h5") as tmp, h5py.File(tmp, "w") as f:
-        fill(f)
-
-
 def write_fit_file(path, *, fc, prob, status, stage_reports, stage_results, running=(None, None), report=None,
-                   uncertainty=None, header=None) -> None:
+                   uncertainty=None, header=None, start_curves=None, start_stage=None) -> None:
     """Write the fit result file (HDF5, atomically).  Layout::
 
         /            attrs: format="diffsph-fit", format_version, diffsph_version, created, status, mode,
@@ -43,8 +37,10 @@ def write_fit_file(path, *, fc, prob, status, stage_reports, stage_results, runn
         /stages/<s>  attrs: report (JSON), done; checkpoint: z, iterations, history, eval_history,
                      n_residual, n_jacobian, n_gradient, forward_evals, method, state__* (LM damping)
         /experiments/<name>  time_s (data clock), intensity, [sigma], model (fitted curve, data units, when
-                     finished), grid_time_s + grid_intensity (raw model curve on the record grid);
-                     attrs: scene, curve, t_reflection_s, t_start_s
+                     finished), start_model (the model at the start values, scale and baseline fitted,
+                     in the first stage's fidelity: attr start_stage); attrs: scene, curve,
+                     t_reflection_s, t_start_s
+        every dataset: attrs units, long_name
     """
     stage_now, info = running
 
@@ -93,17 +89,30 @@ def write_fit_file(path, *, fc, prob, status, stage_reports, stage_results, runn
             g = ex.create_group(e.name)
             g.attrs["scene"] = e.cfg["scene"]["name"]
             g.attrs["curve"] = e.curve.source
-            g["time_s"] = e.curve.t
-            g["intensity"] = e.curve.y
+            _ds(g, "time_s", e.curve.t, "s", "time on the data clock")
+            _ds(g, "intensity", e.curve.y, "1", "measured intensity (camera units)")
             if e.curve.sigma is not None:
-                g["sigma"] = e.curve.sigma
+                _ds(g, "sigma", e.curve.sigma, "1", "standard deviation of the measured intensity")
             if e.history is not None:
                 g.attrs["t_reflection_s"] = float(e.history.t_reflection)
                 g.attrs["t_start_s"] = float(e.t0)
             if final is not None and final.aux is not None and "curves" in final.aux:
-                g["model"] = np.asarray(final.aux["curves"][k], float)
+                _ds(g, "model", np.asarray(final.aux["curves"][k], float), "1", "fitted model intensity")
+            if start_curves is not None:
+                _ds(g, "start_model", start_curves[k], "1", "model intensity at the start values")
+                g.attrs["start_stage"] = str(start_stage)
 
-    atomic_h5(path, fill)
+    try:
+        atomic_h5(path, fill)
+    except OSError as e:
+        raise DiffsphError(f"cannot write {path}: {e.strerror or e}") from None
+
+
+def _ds(g, name, data, units, long_name):
+    d = g.create_dataset(name, data=np.asarray(data))
+    d.attrs["units"] = units
+    d.attrs["long_name"] = long_name
+    return d
 
 
 def _put_checkpoint(g, res) -> None:
@@ -128,29 +137,36 @@ def read_fit_file(path) -> dict:
         f = h5py.File(p, "r")
     except OSError as e:
         raise DiffsphError(f"{path}: not an HDF5 file ({e})") from None
-    with f:
-        if f.attrs.get("format") != FIT_FORMAT:
-            raise DiffsphError(f"{path}: not a diffsph fit file (format {f.attrs.get('format')!r})")
-        out = dict(status=str(f.attrs["status"]), mode=str(f.attrs["mode"]), fingerprint=str(f.attrs["fingerprint"]),
-                   config_toml=str(f.attrs["config_toml"]),
-                   report=json.loads(f.attrs["report"]) if "report" in f.attrs else None, stages={}, experiments={})
-        for name, g in f.get("stages", {}).items():
-            c = g["checkpoint"]
-            ck = {}
-            for k, v in c.items():
-                a = v[()]
-                if k.startswith("state__"):
-                    ck.setdefault("state", {})[k[len("state__"):]] = float(a) if np.ndim(a) == 0 else np.asarray(a)
-                elif isinstance(a, bytes):
-                    ck[k] = a.decode()
-                elif np.ndim(a) == 0:
-                    ck[k] = a.item()
-                else:
-                    ck[k] = np.asarray(a)
-            ck.setdefault("state", {})
-            out["stages"][name] = dict(done=bool(g.attrs["done"]), report=json.loads(g.attrs["report"]), checkpoint=ck)
-        for name, g in f.get("experiments", {}).items():
-            out["experiments"][name] = {k: np.asarray(v) for k, v in g.items()} | dict(g.attrs)
-        if "result" in f:
-            out["result"] = {k: np.asarray(v) for k, v in f["result"].items()}
+    try:
+        with f:
+            if f.attrs.get("format") != FIT_FORMAT:
+                raise DiffsphError(f"{path}: not a diffsph fit file (format {f.attrs.get('format')!r})")
+            out = dict(format=FIT_FORMAT, status=str(f.attrs["status"]), mode=str(f.attrs["mode"]), fingerprint=str(f.attrs["fingerprint"]),
+                       config_toml=str(f.attrs["config_toml"]),
+                       config=json.loads(f.attrs["config_json"]) if "config_json" in f.attrs else None,
+                       report=json.loads(f.attrs["report"]) if "report" in f.attrs else None, stages={}, experiments={})
+            for name, g in f.get("stages", {}).items():
+                c = g["checkpoint"]
+                ck = {}
+                for k, v in c.items():
+                    a = v[()]
+                    if k.startswith("state__"):
+                        ck.setdefault("state", {})[k[len("state__"):]] = float(a) if np.ndim(a) == 0 else np.asarray(a)
+                    elif isinstance(a, bytes):
+                        ck[k] = a.decode()
+                    elif np.ndim(a) == 0:
+                        ck[k] = a.item()
+                    else:
+                        ck[k] = np.asarray(a)
+                ck.setdefault("state", {})
+                out["stages"][name] = dict(done=bool(g.attrs["done"]), report=json.loads(g.attrs["report"]), checkpoint=ck)
+            for name, g in f.get("experiments", {}).items():
+                out["experiments"][name] = {k: np.asarray(v) for k, v in g.items()} | {
+                    k: (v.decode() if isinstance(v, bytes) else v) for k, v in g.attrs.items()}
+            if "result" in f:
+                out["result"] = {k: np.asarray(v) for k, v in f["result"].items()}
+    except DiffsphError:
+        raise
+    except (KeyError, ValueError, TypeError, OSError, json.JSONDecodeError) as e:
+        raise DiffsphError(f"{path}: malformed diffsph fit file ({type(e).__name__}: {e})") from None
     return out

@@ -29,10 +29,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..base.atomic import atomic_h5
 from ..base.errors import ConfigError, DiffsphError
 from ..base.text import jsonable
 from .experiment import PARAM_NAMES, canonical_name
-from .fitfile import atomic_h5
 from .sharding import map_batches, round_batch
 
 __all__ = ["GridAxis", "parse_axis", "GridResult", "evaluate_grid", "write_grid_file", "read_grid_file"]
@@ -112,12 +112,17 @@ class GridResult:
     batch_size: int
     n_devices: int
     wall_s: float
-    compile_s: float
+    compile_s: float  # the ahead-of-time compile of the batch function
     experiments: list  # names
+    run_s: Optional[float] = None  # the evaluations alone (wall - compile - host overhead)
 
     @property
     def n_points(self) -> int:
         return int(self.loss.size)
+
+    @property
+    def _run_s(self) -> float:
+        return float(self.run_s) if self.run_s is not None else max(self.wall_s - self.compile_s, 0.0)
 
     def best(self) -> dict:
         i = int(np.nanargmin(self.loss)) if np.any(np.isfinite(self.loss)) else 0
@@ -129,8 +134,8 @@ class GridResult:
         return dict(mode=self.mode, n_points=self.n_points, shape=list(self.loss.shape),
                     axes={a.name: dict(lo=a.lo, hi=a.hi, n=a.n, log=a.log) for a in self.axes},
                     batch_size=self.batch_size, n_devices=self.n_devices, wall_s=self.wall_s,
-                    compile_s=self.compile_s,
-                    points_per_s=self.n_points / max(self.wall_s - self.compile_s, 1e-12),
+                    compile_s=self.compile_s, run_s=self._run_s,
+                    points_per_s=self.n_points / self._run_s if self._run_s > 0 else None,
                     best=self.best(), finite=int(np.sum(np.isfinite(self.loss))))
 
 
@@ -190,21 +195,18 @@ def evaluate_grid(problem, axes: Sequence[GridAxis], mode: str = "frozen", batch
     nd = len(devices) if devices is not None else jax.device_count()
     B = round_batch(min(batch_size, V.shape[0]), nd)
     t0 = time.perf_counter()
-    # compile (and warm) on one batch, timed separately
-    first = map_batches(point, V[:B], data, batch_size=B, devices=devices)
-    t_first = time.perf_counter() - t0
-    rest = None
-    if V.shape[0] > B:
-        rest = map_batches(point, V[B:], data, batch_size=B, devices=devices,
-                           progress=None if progress is None else (lambda i, n: progress(B + i, V.shape[0])))
+    # the batch function is compiled ahead of time and timed apart from the evaluations, so the rate
+    # (points / run_s) is the evaluation's even when the whole grid is one batch
+    tm = {}
+    out = map_batches(point, V, data, batch_size=B, devices=devices, timings=tm,
+                      progress=None if progress is None else (lambda i, n: progress(i, n)))
     wall = time.perf_counter() - t0
-    out = first if rest is None else jax.tree.map(lambda a, b: np.concatenate([a, b]), first, rest)
-    # compile share: the first batch minus what a batch takes at the measured rate
-    per_batch = (wall - t_first) / max(1, math.ceil((V.shape[0] - B) / B)) if rest is not None else 0.0
-    compile_s = max(0.0, t_first - per_batch) if rest is not None else t_first
+    compile_s = float(tm.get("compile_s", 0.0))
+    run_s = float(tm.get("run_s", wall - compile_s))
     L = np.asarray(out[0]).reshape([a.n for a in axes] or [1])
     curves = [np.asarray(c) for c in out[1]] if keep_curves else None
-    return GridResult(axes, L, curves, names, V, mode, B, nd, wall, compile_s, [e.name for e in problem.experiments])
+    return GridResult(axes, L, curves, names, V, mode, B, nd, wall, compile_s, [e.name for e in problem.experiments],
+                      run_s)
 
 
 def write_grid_file(path, result: GridResult, problem, config_text: str = "") -> None:
@@ -240,7 +242,10 @@ def write_grid_file(path, result: GridResult, problem, config_text: str = "") ->
             if result.curves is not None:
                 h["curves"] = result.curves[k]
 
-    atomic_h5(path, fill)
+    try:
+        atomic_h5(path, fill)
+    except OSError as e:
+        raise DiffsphError(f"cannot write {path}: {e.strerror or e}") from None
 
 
 def read_grid_file(path) -> dict:

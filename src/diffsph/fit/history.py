@@ -193,6 +193,25 @@ def _save_npz(path: Path, arrays: dict) -> None:
         np.savez(fh, **arrays)
 
 
+def _grid(dt: float, history_dt: float, chunk_dt: float):
+    """(steps per record, record spacing [s], records per stored State) of a history."""
+    n_sub = max(1, int(round(history_dt / dt)))
+    dt_rec = n_sub * dt
+    return n_sub, dt_rec, max(1, int(round(chunk_dt / dt_rec)))
+
+
+def cache_path(setup, cfg, *, t_end: Optional[float] = None, after_reflection: Optional[float] = None,
+               history_dt: float = 5e-6, chunk_dt: float = 1e-4) -> Optional[Path]:
+    """Where :func:`run_inert_history` caches this history (None: no cache directory); ``is_file()``
+    says whether a run would be skipped."""
+    cdir = cache_dir()
+    if cdir is None:
+        return None
+    n_sub, _, chunk = _grid(float(setup.model.dt), history_dt, chunk_dt)
+    key_end = float(t_end) if t_end is not None else -float(after_reflection)
+    return cdir / f"inert-{_cache_key(cfg, n_sub, chunk, key_end)}.npz"
+
+
 def run_inert_history(setup, cfg, *, t_end: Optional[float] = None, history_dt: float = 5e-6,
                       chunk_dt: float = 1e-4, after_reflection: Optional[float] = None,
                       use_cache: bool = True, progress=None) -> InertHistory:
@@ -208,18 +227,14 @@ def run_inert_history(setup, cfg, *, t_end: Optional[float] = None, history_dt: 
         raise ConfigError(f"scene {cfg['scene']['name']!r} has no particle cloud (cloud.enabled = false)")
     model = dataclasses.replace(setup.model, burn=None)
     dt = float(model.dt)
-    n_sub = max(1, int(round(history_dt / dt)))
-    dt_rec = n_sub * dt
-    chunk = max(1, int(round(chunk_dt / dt_rec)))
+    n_sub, dt_rec, chunk = _grid(dt, history_dt, chunk_dt)
     if t_end is None and after_reflection is None:
         raise ValueError("give t_end or after_reflection")
     limit = float(t_end) if t_end is not None else 4.0 * float(cfg["run"]["t_end"])
-    key_end = float(t_end) if t_end is not None else -float(after_reflection)
-    cdir = cache_dir() if use_cache else None
-    path = None
+    path = cache_path(setup, cfg, t_end=t_end, after_reflection=after_reflection, history_dt=history_dt,
+                      chunk_dt=chunk_dt) if use_cache else None
     treedef = jax.tree.structure(setup.state)
-    if cdir is not None:
-        path = cdir / f"inert-{_cache_key(cfg, n_sub, chunk, key_end)}.npz"
+    if path is not None:
         if path.is_file():
             try:
                 return _load(path, treedef, dt_rec, n_sub, chunk)
@@ -233,7 +248,7 @@ def run_inert_history(setup, cfg, *, t_end: Optional[float] = None, history_dt: 
     iw = wall_sensor(cfg["sensors"]["names"], cfg["sensors"]["positions"], model.x_max)
     if t_end is None and iw is None:
         raise ConfigError(f"scene {cfg['scene']['name']}: no end-wall sensor to time the reflection; "
-                          "use time_reference = \"membrane\"")
+                          "use time_reference = \"rupture\"")
     p_rise = 1.2 * cfg["right"]["p"]
     t_rise = math.nan
     while True:

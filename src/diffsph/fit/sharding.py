@@ -29,6 +29,7 @@ Devices
 from __future__ import annotations
 
 import math
+import time
 from typing import Callable, Optional, Sequence
 
 import jax
@@ -74,13 +75,15 @@ def _get(tree):
 
 
 def map_batches(fn: Callable, xs, *args, batch_size: int = 64, devices: Optional[Sequence] = None,
-                progress: Optional[Callable] = None):
+                progress: Optional[Callable] = None, timings: Optional[dict] = None):
     """``[fn(x, *args) for x in xs]`` stacked (a pytree of numpy arrays with leading ``len(xs)``).
 
     ``xs``: host array ``(n, ...)``; ``args``: pytrees shared by all rows (replicated on every
     device); ``batch_size``: rows per compiled call (rounded up to a multiple of the device count;
     the last batch is padded with copies of its last row, which are dropped).  ``progress(done, n)``
-    is called after every batch.
+    is called after every batch. ``timings``: a dict that receives ``compile_s`` (the ahead-of-time
+    ``lower().compile()`` of the batch function, timed on its own) and ``run_s`` (every batch's
+    evaluation after it), so a rate is points over ``run_s`` even when all points fit one batch.
     """
     xs = np.asarray(xs)
     n = xs.shape[0]
@@ -93,13 +96,25 @@ def map_batches(fn: Callable, xs, *args, batch_size: int = 64, devices: Optional
     args_d = jax.device_put(args, rep)
     f = jax.jit(jax.vmap(fn, in_axes=(0,) + (None,) * len(args)), out_shardings=bs)
     outs = []
+    compiled = None
+    t_run = 0.0
     for i0 in range(0, n, B):
         chunk = xs[i0:i0 + B]
         m = chunk.shape[0]
         if m < B:
             chunk = np.concatenate([chunk, np.repeat(chunk[-1:], B - m, axis=0)])
-        out = _get(f(_put(chunk, bs), *args_d))
+        xd = _put(chunk, bs)
+        if compiled is None:
+            tc = time.perf_counter()
+            compiled = f.lower(xd, *args_d).compile()
+            if timings is not None:
+                timings["compile_s"] = time.perf_counter() - tc
+        tr = time.perf_counter()
+        out = _get(compiled(xd, *args_d))
+        t_run += time.perf_counter() - tr
         outs.append(jax.tree.map(lambda a: a[:m], out))
         if progress is not None:
             progress(min(i0 + B, n), n)
+    if timings is not None:
+        timings["run_s"] = t_run
     return jax.tree.map(lambda *a: np.concatenate(a), *outs)

@@ -3,7 +3,6 @@ health, and summarise it. The differentiable path for fitting uses
 :func:`diffsph.core.integrator.simulate`."""
 from __future__ import annotations
 
-import sys
 import time
 from dataclasses import dataclass
 
@@ -11,6 +10,7 @@ import jax
 import numpy as np
 
 from ..base.errors import SimulationError
+from ..base.progress import bar
 from ..core import integrator
 from ..core.diagnostics import snapshot
 from ..core.state import describe_error
@@ -33,21 +33,17 @@ class RunResult:
     summary: dict
 
 
-def _progress(i, n, t, stream):
-    if stream is None:
-        return
-    w = 30
-    done = int(w * i / n)
-    stream.write(f"\r[{'#' * done}{'.' * (w - done)}] {i}/{n} snapshots  t = {t * 1e3:.3f} ms")
-    stream.flush()
-    if i == n:
-        stream.write("\n")
-
-
-def run(cfg: dict, progress: bool = False, check: bool = True) -> RunResult:
-    setup = build(cfg)
+def run(cfg: dict, progress: bool | None = False, check: bool = True, setup: Setup | None = None,
+        watch=None) -> RunResult:
+    """Run a validated config: ``setup`` (default ``build(cfg)``; pass it when it was built already,
+    e.g. to print an estimate first), ``progress`` a bar over the steps (:mod:`diffsph.base.progress`:
+    None = when stderr is a terminal, True = always, False = never), ``check`` raise
+    :class:`SimulationError` when the run went bad, ``watch(steps_done, steps_total, elapsed_s)`` called
+    after every snapshot interval (the CLI's late estimate)."""
+    setup = build(cfg) if setup is None else setup
     model = setup.model
-    stream = sys.stderr if (progress and sys.stderr.isatty()) else None
+    steps_per_snap = model.n_sub * model.n_rec
+    pbar = bar(model.n_steps, desc=cfg["scene"]["name"], unit="step", progress=progress, unit_scale=True)
     t0 = time.perf_counter()
     state, rec0 = integrator.start(setup.state, setup.params, model)
     jax.block_until_ready(state)
@@ -62,9 +58,13 @@ def run(cfg: dict, progress: bool = False, check: bool = True) -> RunResult:
             t_compile = time.perf_counter() - ts  # first call: compile + one interval
         recs.append(jax.tree.map(np.asarray, r))
         snaps.append(jax.tree.map(lambda a: np.asarray(a)[None], s))
-        _progress(i + 1, model.n_snap, float(state.t), stream)
+        pbar.update(steps_per_snap)
+        pbar.set_postfix_str(f"t = {float(state.t):.4g} s", refresh=False)
+        if watch is not None:
+            watch((i + 1) * steps_per_snap, model.n_steps, time.perf_counter() - t0)
         if int(state.err.code) != 0:
             break
+    pbar.close()
     wall = time.perf_counter() - t0
     records = {k: np.concatenate([np.asarray(r[k]) for r in recs]) for k in recs[0]}
     snapshots = {k: np.concatenate([s[k] for s in snaps]) for k in snaps[0]}

@@ -1,5 +1,18 @@
-"""What the particle phase costs (``diffsph run --cost``): a two-phase run beside a gas-only run of the
-same config."""
+"""What runs cost: the wall-time estimate printed before long work (:func:`estimate_run`, a measured
+cost model), and what the particle phase costs (``diffsph run --cost``: a two-phase run beside a
+gas-only run of the same config).
+
+The cost model (``benchmarks/cost_model.py`` fits its coefficients on short runs and measures its
+accuracy on longer ones; ``benchmarks/results/cost_model.json``)::
+
+    wall = compile + steps * (a + b N_gas + c N_cloud + d N_cloud [burn model on])     [s, us]
+    compile = e (gas only) | f (with a cloud) | g (with a cloud and a burn model)      [s]
+
+It is known before anything is compiled (``steps`` and the particle counts come from the built
+:class:`~diffsph.scenes.setup.Setup`), costs nothing, and is a property of the machine it was measured
+on (2 CPU cores, float64): elsewhere it is a scale, and the progress bar's ETA (measured as the run
+goes) is the better number after the first snapshot.
+"""
 from __future__ import annotations
 
 import copy
@@ -8,7 +21,34 @@ import numpy as np
 
 from .api import run
 
-__all__ = ["cost_of_particle_phase"]
+__all__ = ["COST_MODEL", "estimate_run", "estimate_steps", "cost_of_particle_phase"]
+
+#: coefficients of the cost model (module docstring), fitted by benchmarks/cost_model.py on the
+#: development machine (benchmarks/results/cost_model.json holds the rows and the accuracy)
+COST_MODEL = dict(step_us=600.0, gas_particle_step_us=0.05, cloud_particle_step_us=20.0,
+                  burning_cloud_particle_step_us=0.0, compile_s=dict(gas=5.0, cloud=15.0, burn=15.0))
+
+
+def estimate_steps(steps: int, particles: int, cloud_particles: int = 0, burn: bool = False,
+                   compile: bool = True, coefficients: dict | None = None) -> dict:
+    """The cost model for ``steps`` steps of ``particles`` gas and ``cloud_particles`` cloud particles:
+    ``{wall_s, compile_s, per_step_us, method}`` (``compile=False``: code already compiled;
+    ``coefficients``: default :data:`COST_MODEL`)."""
+    c = coefficients or COST_MODEL
+    per = (c["step_us"] + c["gas_particle_step_us"] * particles + c["cloud_particle_step_us"] * cloud_particles
+           + (c["burning_cloud_particle_step_us"] * cloud_particles if burn else 0.0))
+    comp = c["compile_s"]["burn" if burn else ("cloud" if cloud_particles else "gas")] if compile else 0.0
+    return dict(wall_s=comp + steps * per * 1e-6, compile_s=comp, per_step_us=per, steps=int(steps),
+                particles=int(particles), cloud_particles=int(cloud_particles),
+                method="cost model, benchmarks/cost_model.py")
+
+
+def estimate_run(setup, coefficients: dict | None = None) -> dict:
+    """:func:`estimate_steps` for the run of a built scene (its steps, particle counts, burn model)."""
+    m = setup.meta
+    burn = getattr(setup.model, "burn", None) is not None
+    return estimate_steps(setup.model.n_steps, m["particles"], m.get("cloud_particles", 0), burn,
+                          coefficients=coefficients)
 
 
 def cost_of_particle_phase(cfg, result=None) -> dict:

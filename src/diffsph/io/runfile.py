@@ -7,10 +7,16 @@ Layout of a run file (documented in ``docs/output_format.md``)::
                                   created (ISO 8601, UTC), units (a note), meta (JSON of setup.meta)
     /config                attrs: json (the resolved config)       dataset: toml (the same, as TOML)
     /summary               attrs: json (the whole summary) + one attr per scalar entry
-    /records/<name>        (n_records, ...) with attr units; row 0 at t = 0
+    /records/<name>        (n_records, ...) with attrs units, long_name; row 0 at t = 0
     /sensors/names         (n_sensors,) strings          /sensors/positions (n_sensors,) [m]
-    /snapshots/<name>      (n_snapshots, N) with attr units; /snapshots/t (n_snapshots,)
+    /snapshots/<name>      (n_snapshots, N) with attrs units, long_name; /snapshots/t (n_snapshots,)
     /trajectories/t, shock_x, contact_x   (n_records,) the x-t diagram data
+
+Format version 2 makes each group a netCDF-4 style labelled data set (``xarray.open_dataset(path,
+group="records", engine="h5netcdf")``): HDF5 dimension scales ``t`` (the group's time), ``sensor``,
+``particle`` (gas particle index) and ``parcel`` (cloud particle index, ordered by identity in the
+records, along x in the snapshots) are attached to every dataset's axes, and every dataset carries
+``units`` and ``long_name``. Version 1 files (no scales) are read alike.
 
 :func:`write_result` writes atomically (temp file in the target directory, then ``os.replace``);
 :func:`read_result` returns a plain dict and raises :class:`DiffsphError` for anything that is not a
@@ -26,12 +32,15 @@ import h5py
 import numpy as np
 
 from .. import __version__
-from ..base.atomic import atomic_path
+from ..base.atomic import atomic_h5
 from ..base.errors import DiffsphError
 from ..base.text import dumps, to_toml
 
 FORMAT = "diffsph-run"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+
+#: the index dimension scales of version 2 (not data: :func:`read_result` skips them)
+INDEX_SCALES = ("sensor", "particle", "parcel")
 
 UNITS_NOTE = ("SI units (m, s, kg, Pa, K); per-unit-area totals for the 1D tube. The riemann benchmark "
               "scenes (sod, lax, sod123) are dimensionless: their units attrs name the SI unit only by convention.")
@@ -56,7 +65,44 @@ RECORD_UNITS = {
     "parcel_x": "m",
     "parcel_T": "K",
     "parcel_rate": "kg/(m^2 s)",
+    "burning_fraction": "1",
 }
+#: long names of the known records and snapshots (the ``long_name`` attribute)
+LONG_NAMES = {
+    "t": "time since the membrane rupture",
+    "p_sensors": "gas pressure at the sensors",
+    "T_sensors": "gas temperature at the sensors",
+    "mass": "total mass per unit area",
+    "energy": "total energy per unit area",
+    "max_Tg": "maximum gas temperature",
+    "shock_x": "shock position (steepest pressure jump)",
+    "contact_x": "contact surface position",
+    "err_code": "error bit flags (0 = healthy)",
+    "max_Td": "maximum particle temperature",
+    "max_dv": "maximum gas-particle velocity difference",
+    "max_dT": "maximum gas-particle temperature difference",
+    "dust_mass": "particle mass per unit area",
+    "burn_rate": "cloud burn rate",
+    "burn_rate_rad": "cloud burn rate weighted by (T_d / 1000 K)^4",
+    "parcel_x": "parcel position",
+    "parcel_T": "parcel temperature",
+    "parcel_rate": "parcel burn rate",
+    "x": "gas particle position",
+    "rho": "gas density",
+    "v": "gas velocity",
+    "p": "gas pressure",
+    "T": "gas temperature",
+    "dust_x": "parcel position",
+    "dust_v": "parcel velocity",
+    "dust_T": "parcel temperature",
+    "dust_m": "parcel mass per unit area",
+    "dust_g": "parcel ignition state (0..1)",
+    "positions": "sensor position",
+    "burning_fraction": "fraction of the cloud's parcels that burn",
+    "dust_pid": "parcel identity",
+    "names": "sensor name",
+}
+
 SNAPSHOT_UNITS = {
     "t": "s",
     "x": "m",
@@ -69,6 +115,7 @@ SNAPSHOT_UNITS = {
     "dust_T": "K",
     "dust_m": "kg/m^2",
     "dust_g": "1",
+    "dust_pid": "1",
 }
 
 
@@ -90,12 +137,40 @@ def _scalar_attrs(summary: dict, prefix: str = "") -> dict:
     return out
 
 
-def _put(group, name, arr, units):
+def _put(group, name, arr, units, long_name=None):
     a = np.asarray(arr)
     kw = dict(compression="gzip", compression_opts=4, shuffle=True) if a.size >= 4096 else {}
     ds = group.create_dataset(name, data=a, **kw)
     ds.attrs["units"] = units
+    ds.attrs["long_name"] = long_name or LONG_NAMES.get(name, name)
     return ds
+
+
+def _scale(group, name, n, long_name):
+    """An index dimension scale ``name`` = 0..n-1 in ``group`` (created once)."""
+    if name not in group:
+        d = group.create_dataset(name, data=np.arange(n, dtype=np.int64))
+        d.attrs["units"] = "1"
+        d.attrs["long_name"] = long_name
+        d.make_scale(name)
+    return group[name]
+
+
+_SCALE_NAMES = {"sensor": "sensor index", "particle": "gas particle index", "parcel": "parcel (cloud particle) index"}
+
+
+def _label_dims(group, second) -> None:
+    """Make ``group/t`` the time scale and attach it and the index scales (``second(name) -> scale
+    name``) to every dataset of ``group``."""
+    t = group["t"]
+    t.make_scale("t")
+    for name, ds in list(group.items()):
+        if name == "t" or name in INDEX_SCALES:
+            continue
+        ds.dims[0].attach_scale(t)
+        if ds.ndim >= 2:
+            sc = _scale(group, second(name), ds.shape[1], _SCALE_NAMES[second(name)])
+            ds.dims[1].attach_scale(sc)
 
 
 def _write(f, result) -> None:
@@ -112,7 +187,9 @@ def _write(f, result) -> None:
 
     g = f.create_group("config")
     g.attrs["json"] = dumps(cfg)
-    g.create_dataset("toml", data=to_toml(cfg), dtype=h5py.string_dtype())
+    d = g.create_dataset("toml", data=to_toml(cfg), dtype=h5py.string_dtype())
+    d.attrs["units"] = ""
+    d.attrs["long_name"] = "the resolved scene config as TOML"
 
     g = f.create_group("summary")
     g.attrs["json"] = dumps(summary)
@@ -122,15 +199,21 @@ def _write(f, result) -> None:
     g = f.create_group("records")
     for name, arr in result.records.items():
         _put(g, name, arr, RECORD_UNITS.get(name, ""))
+    _label_dims(g, lambda name: "sensor" if name.endswith("_sensors") else "parcel")
 
     g = f.create_group("sensors")
     names = list(cfg["sensors"]["names"])
-    g.create_dataset("names", data=np.array(names, dtype=object), dtype=h5py.string_dtype())
-    _put(g, "positions", np.asarray(cfg["sensors"]["positions"], dtype=np.float64), "m")
+    sc = _scale(g, "sensor", len(names), _SCALE_NAMES["sensor"])
+    d = g.create_dataset("names", data=np.array(names, dtype=object), dtype=h5py.string_dtype())
+    d.attrs["units"] = ""
+    d.attrs["long_name"] = LONG_NAMES["names"]
+    d.dims[0].attach_scale(sc)
+    _put(g, "positions", np.asarray(cfg["sensors"]["positions"], dtype=np.float64), "m").dims[0].attach_scale(sc)
 
     g = f.create_group("snapshots")
     for name, arr in result.snapshots.items():
         _put(g, name, arr, SNAPSHOT_UNITS.get(name, ""))
+    _label_dims(g, lambda name: "parcel" if name.startswith("dust_") else "particle")
 
     g = f.create_group("trajectories")
     g.attrs["note"] = ("x-t diagram: shock_x is the steepest pressure jump, contact_x the contact surface "
@@ -138,6 +221,8 @@ def _write(f, result) -> None:
     for name in ("t", "shock_x", "contact_x"):
         if name in result.records:
             _put(g, name, result.records[name], RECORD_UNITS[name])
+    if "t" in g:
+        _label_dims(g, lambda name: "parcel")
 
 
 def write_result(path, result) -> Path:
@@ -149,10 +234,9 @@ def write_result(path, result) -> Path:
     if path.is_dir():
         raise DiffsphError(f"cannot write {path}: it is a directory")
     try:
-        with atomic_path(path, ".tmp") as tmp, h5py.File(tmp, "w") as f:
-            _write(f, result)
+        atomic_h5(path, lambda f: _write(f, result), ".tmp")
     except OSError as e:
-        raise DiffsphError(f"cannot write {path}: {e}") from None
+        raise DiffsphError(f"cannot write {path}: {e.strerror or e}") from None
     return path
 
 
@@ -226,10 +310,12 @@ def _read(f, path) -> dict:
     )
     for key in ("records", "snapshots"):
         for name, ds in f[key].items():
+            if name in INDEX_SCALES:
+                continue
             out[key][name] = ds[()]
             out["units"][key][name] = _str(ds.attrs.get("units", ""))
     if "trajectories" in f:
-        out["trajectories"] = {name: ds[()] for name, ds in f["trajectories"].items()}
+        out["trajectories"] = {name: ds[()] for name, ds in f["trajectories"].items() if name not in INDEX_SCALES}
     names = [_str(n) for n in f["sensors/names"][()]] if "names" in f["sensors"] else []
     pos = f["sensors/positions"][()] if "positions" in f["sensors"] else np.zeros(0)
     if len(names) != len(pos):

@@ -1,10 +1,15 @@
-"""PNG figures from a run file (the dict that :func:`diffsph.io.runfile.read_result` returns).
+"""Figures from a run file (the dict that :func:`diffsph.io.runfile.read_result` returns), as PNG, PDF
+or SVG (:data:`FORMATS`; the file suffix picks it).
 
-- ``sensors.png``: pressure against time, one panel per sensor (like Fig. 3 of the paper);
-- ``xt.png``: x-t diagram, shock (black dots) and contact (red) trajectories, sensors as horizontal
-  lines with their simulated shock arrivals (like Fig. 2);
-- ``profiles.png``: rho, v, p, T against x at the last snapshot, the exact Riemann solution overlaid
-  for ``riemann`` scenes, particle velocity/temperature overlaid when a cloud is present;
+- ``sensors``: pressure against time, one panel per sensor (like Fig. 3 of the paper), with the ideal
+  shock-tube p2 and p5 (:func:`diffsph.exact.shocktube.ideal_shock_tube`, the summary's ``ideal``) as
+  dashed lines on the driven-section sensors;
+- ``xt``: x-t diagram, shock (black dots) and contact (red) trajectories, sensors as horizontal
+  lines labelled outside the axes (labels of close sensors spread apart) with their simulated shock
+  arrivals (like Fig. 2);
+- ``profiles``: rho, v, p, T against x at the last snapshot (or the one nearest ``--time``), the exact
+  Riemann solution overlaid for ``riemann`` scenes (dimensionless: the fourth panel is p/rho, which is
+  R T in any units, not a temperature), particle velocity/temperature overlaid when a cloud is present;
 - two-phase runs: ``temperatures.png`` (max gas and particle temperature, Fig. 4), ``relative.png``
   (max relative velocity and temperature, Fig. 5), ``burn.png`` (scaled burn intensity, Figs. 6-7,
   and the scaled particle mass, Fig. 8) for whichever of those records exist.
@@ -21,6 +26,9 @@ import numpy as np
 from . import pyplot
 
 from ..exact.riemann import sample
+
+#: the figure formats every plot command writes (``--format``)
+FORMATS = ("png", "pdf", "svg")
 
 
 def _is_tube(data) -> bool:
@@ -84,10 +92,20 @@ def plot_sensors(data, path):
     fig, axes = plt.subplots(nrows, ncols, figsize=(6.0 * ncols, 1.9 * nrows + 0.8), sharex=True, squeeze=False)
     t, tl = _time_axis(data, rec["t"])
     pos = data["sensors"]["positions"]
+    ideal = (data.get("summary") or {}).get("ideal") or {}
+    dom = data["config"].get("domain", {})
+    xm, xw = dom.get("x_membrane"), dom.get("x_max")
+    driven = [k for k in range(n) if _is_tube(data) and xm is not None and xw is not None and xm < pos[k] <= xw]
     for j, name in enumerate(names):
         ax = axes[j % nrows, j // nrows]
         p, pl = _pressure_axis(data, rec["p_sensors"][:, j])
-        ax.plot(t, p, color="r", lw=1.0)
+        ax.plot(t, p, color="r", lw=1.0, label="SPH")
+        if j in driven:
+            for key, ls, lab in (("p2_Pa", "--", "ideal p2"), ("p5_Pa", ":", "ideal p5")):
+                if ideal.get(key) is not None:
+                    ax.axhline(_pressure_axis(data, ideal[key])[0], color="k", ls=ls, lw=0.8, label=lab)
+            if j == driven[0]:
+                ax.legend(fontsize=7, loc="center right")
         ax.set_ylabel(pl)
         ax.text(0.02, 0.85, f"{name} (x = {pos[j]:.3g} m)" if _is_tube(data) else f"{name} (x = {pos[j]:.3g})",
                 transform=ax.transAxes, fontsize=9, va="top")
@@ -114,13 +132,13 @@ def plot_xt(data, path):
     for x in (dom.get("x_min"), dom.get("x_max")):
         if x is not None:
             ax.axhline(x, color="0.3", lw=1.5)
+    lab_y = []  # (y, text, colour) of the labels written outside the axes, right of it
     if dom.get("x_membrane") is not None:
         ax.axhline(dom["x_membrane"], color="0.6", lw=0.8, ls="--")
-        ax.annotate("membrane", (t[0] + 0.01 * (t[-1] - t[0]), dom["x_membrane"]), fontsize=8, color="0.4",
-                    va="bottom")
+        lab_y.append((dom["x_membrane"], "membrane", "0.4"))
     for name, x in zip(data["sensors"]["names"], data["sensors"]["positions"]):
         ax.axhline(x, color="tab:green", lw=0.6, alpha=0.6)
-        ax.annotate(name, (t[-1], x), fontsize=8, color="tab:green", ha="right", va="bottom")
+        lab_y.append((x, name, "tab:green"))
     if "shock_x" in rec:
         ax.plot(t, rec["shock_x"], "k.", ms=2.0, label="shock (steepest pressure jump)")
     if "contact_x" in rec:
@@ -134,10 +152,41 @@ def plot_xt(data, path):
     ax.set_xlabel(tl)
     ax.set_ylabel("x [m]" if _is_tube(data) else "x")
     ax.set_xlim(t[0], t[-1])
-    ax.legend(loc="best", fontsize=8)
+    lo = min([dom.get("x_min", 0.0)] + [y for y, _, _ in lab_y])
+    hi = max([dom.get("x_max", 1.0)] + [y for y, _, _ in lab_y])
+    pad = 0.02 * (hi - lo or 1.0)
+    ax.set_ylim(lo - pad, hi + pad)
+    _side_labels(ax, lab_y, lo - pad, hi + pad)
+    ax.legend(loc="upper left", fontsize=8)
     ax.set_title(_title(data, "x-t diagram"))
     fig.tight_layout()
     return _save(fig, path)
+
+
+def _spread(ys, gap):
+    """Positions as close to ``ys`` (sorted) as possible with at least ``gap`` between neighbours."""
+    out = list(ys)
+    for k in range(1, len(out)):
+        out[k] = max(out[k], out[k - 1] + gap)
+    shift = max(0.0, out[-1] - 1.0) if out else 0.0  # pushed past the top: move the stack down
+    out = [y - shift for y in out]
+    for k in range(len(out) - 2, -1, -1):
+        out[k] = min(out[k], out[k + 1] - gap)
+    return out
+
+
+def _side_labels(ax, labels, y0, y1, gap=0.045):
+    """Labels at their heights (data y) just right of the axes, spread to ``gap`` (axes fraction) so that
+    close lines (S6, S7, S8 of the tube) keep readable labels, each joined to its line by a tick."""
+    if not labels:
+        return
+    labels = sorted(labels, key=lambda q: q[0])
+    frac = [(y - y0) / (y1 - y0) for y, _, _ in labels]
+    pos = _spread(frac, gap)
+    for (y, text, col), f, q in zip(labels, frac, pos):
+        ax.annotate(text, xy=(1.0, f), xycoords="axes fraction", xytext=(1.03, q), textcoords="axes fraction",
+                    fontsize=8, color=col, va="center", ha="left", annotation_clip=False,
+                    arrowprops=dict(arrowstyle="-", color=col, lw=0.5, shrinkA=0, shrinkB=0))
 
 
 def _exact_riemann(data, t, x):
@@ -160,7 +209,9 @@ def plot_profiles(data, path, index: int | None = None):
     x = s["x"][i]
     tube = _is_tube(data)
     labels = {"rho": "rho [kg/m^3]", "v": "v [m/s]", "p": "p [MPa]", "T": "T [K]"} if tube else \
-        {"rho": "rho", "v": "v", "p": "p", "T": "T = p/(rho R)"}
+        {"rho": "rho", "v": "v", "p": "p", "T": "p / rho  (= R T)"}
+    # a dimensionless scene has no temperature: its T = p/(rho R) divides by R = 287 J/(kg K) of air;
+    # p/rho is the quantity in any units
     exact = None
     if data.get("kind") == "riemann" and t > 0:
         dom = data["config"]["domain"]
@@ -169,11 +220,13 @@ def plot_profiles(data, path, index: int | None = None):
     fig, axes = plt.subplots(2, 2, figsize=(10, 6.5), sharex=True)
     for ax, k in zip(axes.ravel(), ("rho", "v", "p", "T")):
         if exact is not None:
-            ax.plot(exact[0], exact[1][k], "k-", lw=1.0, label="exact Riemann")
+            ye = exact[1][k] if k != "T" else exact[1]["p"] / exact[1]["rho"]
+            ax.plot(exact[0], ye, "k-", lw=1.0, label="exact Riemann")
         scale = 1e-6 if (tube and k == "p") else 1.0
-        ax.plot(x, s[k][i] * scale, ".", color="tab:blue", ms=2.5, label="SPH gas")
+        y = s[k][i] * scale if (tube or k != "T") else s["p"][i] / s["rho"][i]
+        ax.plot(x, y, ".", color="tab:blue", ms=2.5, label="SPH gas")
         dk = {"v": "dust_v", "T": "dust_T"}.get(k)
-        if dk and dk in s and "dust_x" in s:
+        if dk and dk in s and "dust_x" in s and (tube or k != "T"):
             ax.plot(s["dust_x"][i], s[dk][i], ".", color="tab:green", ms=2.5, label="particles")
         ax.set_ylabel(labels[k])
         ax.grid(alpha=0.3)
@@ -273,13 +326,17 @@ FIGURES = {
 }
 
 
-def plot_all(data: dict, outdir) -> list[Path]:
-    """Write every figure the file has data for into ``outdir`` (created); returns the paths."""
+def plot_all(data: dict, outdir, fmt: str = "png", snapshot: int | None = None) -> list[Path]:
+    """Write every figure the file has data for into ``outdir`` (created) as ``fmt`` (:data:`FORMATS`);
+    ``snapshot``: the profiles' snapshot index (default the last). Returns the paths."""
+    if fmt not in FORMATS:
+        raise ValueError(f"figure format {fmt!r} is not one of {', '.join(FORMATS)}")
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
     written = []
     for name, fn in FIGURES.items():
-        p = fn(data, outdir / f"{name}.png")
+        kw = {"index": snapshot} if name == "profiles" else {}
+        p = fn(data, outdir / f"{name}.{fmt}", **kw)
         if p is not None:
             written.append(Path(p))
     return written

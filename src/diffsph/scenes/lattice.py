@@ -12,6 +12,12 @@ import math
 
 import numpy as np
 
+from ..base.errors import ConfigError
+
+#: the most gas particles a scene may place (a particle's state, snapshots and neighbour data take a few
+#: hundred bytes; 10^8 of them are tens of GB, past any machine this runs on)
+MAX_PARTICLES = 10**8
+
 
 def base_spacing(cfg) -> float:
     d, n = cfg["domain"], cfg["numerics"]
@@ -53,12 +59,20 @@ def cells(cfg) -> tuple[np.ndarray, np.ndarray]:
     for x0, x1, _ in n["refine"]:
         cuts.update(min(max(v, d["x_min"]), d["x_max"]) for v in (x0, x1))
     cuts = sorted(cuts)
-    xs, fs = [], []
+    segs, total = [], 0.0
     for a, b in zip(cuts[:-1], cuts[1:]):
         if b - a <= 0:
             continue
-        s = spacing_at(0.5 * (a + b), cfg, dx)
-        count = max(1, int(round((b - a) / s)))
+        want = (b - a) / spacing_at(0.5 * (a + b), cfg, dx)
+        total += want
+        if total <= MAX_PARTICLES:  # (a NaN fails too)
+            segs.append((a, b, max(1, int(round(want)))))
+    if not total <= MAX_PARTICLES or sum(c for _, _, c in segs) > MAX_PARTICLES:
+        what = f"numerics.dx = {n['dx']:g} m" if n["dx"] > 0 else f"numerics.particles = {n['particles']}"
+        raise ConfigError(f"{what} would place more than {MAX_PARTICLES:.0e} gas particles (with the refinement "
+                          "zones); use a coarser spacing")
+    xs, fs = [], []
+    for a, b, count in segs:
         s = (b - a) / count
         xs.append(a + (np.arange(count) + 0.5) * s)
         fs.append(a + (np.arange(count) + 1.0) * s)

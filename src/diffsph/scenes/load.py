@@ -83,7 +83,13 @@ def load_scene(name_or_path: str, overrides: list | tuple = ()) -> dict:
         if not f.is_file():
             raise ConfigError(f"unknown scene {name_or_path!r} (built-in: {', '.join(builtin_scenes())})")
         text, where = f.read_text(), f"scene {name_or_path}"
-    cfg = merge(defaults(), _read_toml(text, where), where)
+    raw = _read_toml(text, where)
+    if not isinstance(raw.get("scene"), dict) or "kind" not in raw["scene"]:
+        # a file without it silently became the default Riemann problem with equal states
+        raise ConfigError(f"{where}: a scene file must name its kind in a [scene] table "
+                          f"(kind = {' | '.join(SCHEMA['scene']['kind'].choices)}); "
+                          "start from `diffsph show sod > my.toml`")
+    cfg = merge(defaults(), raw, where)
     for o in overrides:
         if isinstance(o, str):
             cfg = merge(cfg, parse_override(o), f"--set {o}")

@@ -21,11 +21,16 @@ _BURN_DOC = {"K": "K&V burn constant", "c2": "O&H pre-factor", "Ea2": "O&H activ
 
 @dataclass(frozen=True)
 class Field:
+    """One key: its ``kind`` (:func:`diffsph.base.values.coerce`), ``default``, ``doc`` (meaning and
+    unit in brackets; ``diffsph show`` writes it as the key's TOML comment), ``check``, ``choices``
+    and ``note`` (what the paper says about the key and why the default; shown after the doc)."""
+
     kind: str  # float | int | bool | str | floats | strs | zones
     default: Any
     doc: str
     check: Callable[[Any], str | None] | None = None  # returns an error text or None
     choices: tuple | None = None
+    note: str = ""
 
 
 def pos(v):
@@ -122,7 +127,8 @@ SCHEMA: dict[str, dict[str, Field]] = {
                                 "(0 = none); inert runs then report max_Td at that time (summary ignition_estimate)",
                                 nonneg),
         "time_reference": Field("str", "reflection", "t = 0 of the burn observables and the intensity export: "
-                                "the incident shock's reflection at the end wall (S8) or membrane rupture",
+                                "the incident shock's reflection at the end wall (S8) or membrane rupture (the fit config's "
+                                "time_reference takes the same two words)",
                                 choices=("reflection", "rupture")),
     },
     "wave": {

@@ -44,10 +44,32 @@ def gas_model(cfg, x, bc) -> GasModel:
                     n["alpha_u"], n["av_switch"], n["scheme"], n["second_order"])
 
 
+#: the most steps a run can take: the step counter of ``State`` is an int32
+MAX_STEPS = 2**31 - 1
+#: the most records a run keeps in memory (``run.n_snapshots * run.records_per_snapshot``; each holds the
+#: sensors and diagnostics, and two-phase runs with ``run.parcel_records`` a row per parcel)
+MAX_RECORDS = 10**7
+
+
 def time_grid(cfg, dt_max: float):
+    """(dt, steps per record, records per snapshot, snapshots): dt <= dt_max, an integral number of
+    steps per record. Refuses a grid the run cannot hold (:data:`MAX_STEPS`, :data:`MAX_RECORDS`)
+    with an error naming ``run.t_end`` / the record counts, before anything is allocated."""
     r, _n = cfg["run"], cfg["numerics"]
     n_snap, n_rec = r["n_snapshots"], r["records_per_snapshot"]
+    if n_snap * n_rec > MAX_RECORDS:
+        raise ConfigError(f"run: n_snapshots x records_per_snapshot = {n_snap * n_rec:.3g} records; at most "
+                          f"{MAX_RECORDS:.0e} are kept in memory")
+    if not (math.isfinite(dt_max) and dt_max > 0):
+        raise ConfigError(f"numerics: the stable time step is {dt_max!r} s; check the states, cfl and vmax")
+    steps = r["t_end"] / dt_max
+    if steps > MAX_STEPS:
+        raise ConfigError(f"run.t_end = {r['t_end']:.6g} s needs about {steps:.3g} steps of dt = {dt_max:.3g} s; "
+                          f"a run takes at most {MAX_STEPS} (the int32 step counter)")
     n_sub = max(1, math.ceil(r["t_end"] / (dt_max * n_snap * n_rec)))
+    if n_sub * n_rec * n_snap > MAX_STEPS:
+        raise ConfigError(f"run: {n_sub * n_rec * n_snap:.3g} steps (t_end and the record counts); a run takes "
+                          f"at most {MAX_STEPS} (the int32 step counter)")
     return r["t_end"] / (n_sub * n_rec * n_snap), n_sub, n_rec, n_snap
 
 
