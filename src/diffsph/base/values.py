@@ -8,7 +8,7 @@ or raises :class:`~diffsph.base.errors.ConfigError` with one line naming the key
 kind                accepted
 ==================  ======================================================================
 ``float``           an int or float (not a bool), **finite**
-``int``             an int, or a float with an integral value (not a bool)
+``int``             an int, or a float with an integral value up to 2^53 (not a bool)
 ``bool``            true / false
 ``str``             a string (one of ``choices`` when given)
 ``floats``          a list of finite numbers (non-empty when ``nonempty``)
@@ -56,7 +56,7 @@ def coerce(kind: str, value, label: str, *, choices: Optional[tuple] = None,
         value = _finite_float(value, label, "must be a finite number")
     elif kind == "int":
         if isinstance(value, bool) or not isinstance(value, int):
-            if isinstance(value, float) and value.is_integer():
+            if isinstance(value, float) and value.is_integer() and abs(value) <= 2**53:
                 value = int(value)
             else:
                 raise ConfigError(f"{label} must be an integer, got {value!r}")

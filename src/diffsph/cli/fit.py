@@ -125,8 +125,8 @@ def run_fit(args) -> int:
     fc = load_fit_config(args.config, args.overrides)
     if args.no_cache:
         fc.fit["cache"] = False
-    dest = check_out(args.out) if args.out else None
-    if args.resume:
+    dest = check_out(args.out) if args.out is not None else None
+    if args.resume is not None:
         read_fit_file(args.resume)  # a bad file fails before any work
         if dest is None:
             dest = Path(check_out(args.resume, "--resume"))  # keep checkpointing into the file we resume from
@@ -176,8 +176,9 @@ def run_grid(args) -> int:
     axes = [grid.parse_axis(t) for t in args.params]
     if args.batch_size is not None and args.batch_size < 1:
         raise DiffsphError("grid: --batch-size must be >= 1")
-    dest = check_out(args.out) if args.out else None
-    png = check_out(args.png, "--png") if args.png else (dest.with_suffix(f".{args.format or 'png'}") if dest else None)
+    dest = check_out(args.out) if args.out is not None else None
+    png = check_out(args.png, "--png") if args.png is not None else (
+        dest.with_suffix(f".{args.format or 'png'}") if dest else None)
     if png is not None and png.suffix.lstrip(".").lower() not in FORMATS:
         raise DiffsphError(f"--png {png}: the figure's suffix must be one of {', '.join('.' + f for f in FORMATS)}")
     if png is not None and png != dest:

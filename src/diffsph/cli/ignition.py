@@ -50,9 +50,9 @@ def run(args) -> int:
     if args.observed_time is not None and not (args.observed_time == args.observed_time
                                                and abs(args.observed_time) != float("inf")):
         raise ConfigError(f"ignition: --observed-time {args.observed_time!r} is not a finite time")
-    if args.observed_time is not None and not 0 <= args.observed_time <= cfg["run"]["t_end"]:
-        raise ConfigError(f"ignition: --observed-time {args.observed_time:g} s lies outside the run "
-                          f"[0, run.t_end = {cfg['run']['t_end']:g} s]")
+    if args.observed_time is not None and not abs(args.observed_time) < cfg["run"]["t_end"]:
+        raise ConfigError(f"ignition: --observed-time {args.observed_time:g} s (after the reflection) cannot fall "
+                          f"inside a run of run.t_end = {cfg['run']['t_end']:g} s")
     setup = build(cfg)
     est = estimate_run(setup)
     what = f"{cfg['scene']['name']} (inert)"

@@ -92,7 +92,7 @@ def particles_note(cfg, setup) -> str | None:
 
 def cmd_run(args) -> int:
     cfg = load_scene(args.scene, args.overrides)
-    dest = check_out(args.out) if args.out else None
+    dest = check_out(args.out) if args.out is not None else None
     setup = build(cfg)  # every check of the lattice and the time grid, before anything is compiled
     note = particles_note(cfg, setup)
     if note:
@@ -207,7 +207,9 @@ def file_format(path) -> str:
 
 def _outdir(args) -> Path:
     f = Path(args.file)
-    outdir = Path(args.outdir) if args.outdir else f.with_name(f.stem + "_plots")
+    if args.outdir is not None and not args.outdir.strip():
+        raise DiffsphError("--outdir: empty directory name")
+    outdir = Path(args.outdir) if args.outdir is not None else f.with_name(f.stem + "_plots")
     if outdir.exists() and not outdir.is_dir():
         raise DiffsphError(f"--outdir {outdir}: exists and is not a directory")
     if not outdir.exists() and not outdir.parent.is_dir() and str(outdir.parent):

@@ -349,6 +349,11 @@ def parse_fit_config(text: str, where: str = "<fit config>", base_dir=None, over
     pol = _table(raw.get("polish", {}), "polish", FIT_SCHEMA["polish"], where, src)
     unc = _table(raw.get("uncertainty", {}), "uncertainty", FIT_SCHEMA["uncertainty"], where, src)
     burn = _burn_section(raw.get("burn", {}), where, src)
+    span = fit["window"][1] - fit["window"][0]
+    for key, limit, what in (("exposure", span, "the fit window"), ("history_dt", 0.1 * span, "a tenth of the fit window")):
+        if fit[key] > limit:
+            raise ConfigError(f"{_label(where, src, 'fit.' + key, 'fit.window')}: fit.{key} = {fit[key]:g} s is longer "
+                              f"than {what} ({limit:g} s)")
     stages = ("optimizer",) + (("polish",) if fit["mode"] == "frozen+coupled" else ())
     for name, s in zip(stages, (opt, pol)):
         if s["method"] == "optx-lm":  # refused here, before any run, when the extra is missing

@@ -73,11 +73,18 @@ def load_scene(name_or_path: str, overrides: list | tuple = ()) -> dict:
     ``(label, {section: {key: value}})`` of typed values (how the fit config hands its burn section
     to the scene: numbers stay numbers); ``label`` names the source in error messages.
     """
+    if not str(name_or_path).strip():
+        raise ConfigError("no scene given: a built-in scene name (`diffsph scenes`) or a TOML file")
     p = Path(name_or_path)
     if p.suffix == ".toml" or p.exists():
         if not p.exists():
             raise ConfigError(f"scene file {name_or_path} does not exist")
-        text, where = p.read_text(), str(p)
+        if not p.is_file():
+            raise ConfigError(f"scene {name_or_path}: not a file")
+        try:
+            text, where = p.read_text(encoding="utf-8"), str(p)
+        except (OSError, UnicodeDecodeError) as e:
+            raise ConfigError(f"scene file {name_or_path}: cannot read it as TOML text ({e})") from None
     else:
         f = resources.files("diffsph") / "scenes" / f"{name_or_path}.toml"
         if not f.is_file():
