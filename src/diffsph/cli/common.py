@@ -124,20 +124,26 @@ def announce(what: str, est: dict, force: bool = False) -> None:
 
 class Watch:
     """``host.api.run``'s ``watch``: once a run that was not announced passes :data:`ESTIMATE_AT_S`,
-    one line with the particles, steps and the time left measured from the steps done so far."""
+    one line with the particles, steps and the time left, measured from the rate of the snapshot
+    intervals after the first (the first one includes the compilation)."""
 
     def __init__(self, what: str, est: dict):
         self.what, self.est = what, est
         self.done = est["wall_s"] > ESTIMATE_AT_S  # announced before it started
+        self.first = None  # (steps, seconds) at the end of the first interval
 
     def __call__(self, steps_done: int, steps_total: int, elapsed: float) -> None:
+        if self.first is None:
+            self.first = (steps_done, elapsed)
+            return
         if self.done or elapsed <= ESTIMATE_AT_S or steps_done >= steps_total:
             return
         self.done = True
-        left = elapsed / steps_done * (steps_total - steps_done)
+        s1, t1 = self.first
+        left = (elapsed - t1) / max(steps_done - s1, 1) * (steps_total - steps_done)
         cloud = f" + {self.est['cloud_particles']} cloud" if self.est.get("cloud_particles") else ""
         err(f"diffsph: {self.what}: {self.est['particles']} gas{cloud} particles, {steps_total} steps; "
-            f"{human_seconds(elapsed)} for the first {steps_done}: estimated {human_seconds(left)} more "
+            f"{steps_done} done in {human_seconds(elapsed)}: estimated {human_seconds(left)} more "
             "(measured rate; the cost model expected less)")
 
 
