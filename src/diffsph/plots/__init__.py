@@ -10,6 +10,8 @@ def pyplot():
     import matplotlib
 
     matplotlib.use("Agg")
+    # SVG text stays text (editable in a paper's figure, searchable; the tests read the labels back)
+    matplotlib.rcParams["svg.fonttype"] = "none"
     import matplotlib.pyplot as plt
 
     return plt
