@@ -1,10 +1,13 @@
-"""The notebooks run end to end on small settings (frozen mode, dx = 16 mm), so they cannot rot.
+"""The notebooks: committed with their outputs (figures a reader sees without running anything), and
+re-executed here end to end with ``DIFFSPH_NOTEBOOK_FAST=1`` (the switch each notebook's first cell
+reads: dx = 16 mm, frozen mode, small grids), so they cannot rot.
 
-Each notebook's cell tagged ``parameters`` is replaced by test settings; the inert histories come from
-the session's cache shared with tests/test_fit_driver.py (same scenes and resolution).
+The inert histories come from the session's cache shared with tests/test_fit_driver.py (same scenes
+and resolution).
 """
 from __future__ import annotations
 
+import base64
 import os
 from pathlib import Path
 
@@ -16,23 +19,36 @@ nbclient = pytest.importorskip("nbclient")
 from test_fit_driver import fit_cache  # noqa: E402,F401  (the session's shared history cache)
 
 ROOT = Path(__file__).resolve().parents[1]
-SMALL = {
-    "fit_exp6.ipynb": 'DX = "16e-3"\nMODE = "frozen"\nPOLISH_ITER = 1\nMODELS = ["oh", "kv", "kin", "tot"]\n',
-    "joint_arrhenius.ipynb": 'DX = "16e-3"\nMODE = "frozen"\nPOLISH_ITER = 1\nPOINT_MODE = "frozen"\n',
-    "grid_landscape.ipynb": 'DX = "16e-3"\nN_C2, N_T = 12, 11\nBATCH = 64\nCOUPLED_SLICE = 0\n',
-}
+NOTEBOOKS = ("fit_exp6.ipynb", "grid_landscape.ipynb", "joint_arrhenius.ipynb")
 
 
-@pytest.mark.parametrize("name", sorted(SMALL))
+@pytest.mark.parametrize("name", NOTEBOOKS)
+def test_notebook_is_committed_with_its_outputs(name):
+    nb = nbformat.read(ROOT / "notebooks" / name, as_version=4)
+    code = [c for c in nb.cells if c.cell_type == "code"]
+    assert all(c.get("execution_count") for c in code), "every code cell was executed"
+    outs = [o for c in code for o in c.get("outputs", [])]
+    assert not [o for o in outs if o.get("output_type") == "error"]
+    pngs = [o["data"]["image/png"] for o in outs if "image/png" in o.get("data", {})]
+    assert len(pngs) >= 2, "the figures are in the notebook"
+    assert all(base64.b64decode(p)[:8] == b"\x89PNG\r\n\x1a\n" for p in pngs)
+    text = "".join(o.get("text", "") for o in outs)
+    assert "truth" in text.lower() or "TRUTH" in "".join(c.source for c in code)
+    assert "SYNTHETIC" in nb.cells[0].source, "the first cell says the data are synthetic"
+    params = [c for c in code if "parameters" in c.get("metadata", {}).get("tags", [])]
+    assert len(params) == 1 and "DIFFSPH_NOTEBOOK_FAST" in params[0].source
+
+
+@pytest.mark.parametrize("name", NOTEBOOKS)
 def test_notebook_runs(name, tmp_path, fit_cache):
     nb = nbformat.read(ROOT / "notebooks" / name, as_version=4)
-    cells = [c for c in nb.cells if "parameters" in c.get("metadata", {}).get("tags", [])]
-    assert len(cells) == 1, "one cell tagged 'parameters'"
-    cells[0].source = SMALL[name] + f"CACHE_DIR = {str(fit_cache)!r}\nOUT_DIR = {str(tmp_path)!r}\n"
     client = nbclient.NotebookClient(nb, timeout=900, kernel_name="python3",
                                      resources={"metadata": {"path": str(tmp_path)}})
-    client.execute(env=dict(os.environ, DIFFSPH_CACHE=str(fit_cache), MPLBACKEND="Agg"))
-    pngs = sorted(p.name for p in tmp_path.glob("*.png"))
-    assert pngs, "the notebook wrote its figures"
+    client.execute(env=dict(os.environ, DIFFSPH_CACHE=str(fit_cache), MPLBACKEND="Agg", DIFFSPH_NOTEBOOK_FAST="1",
+                            DIFFSPH_NOTEBOOK_OUT=str(tmp_path)))
     errors = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []) if o.get("output_type") == "error"]
     assert not errors
+    pngs = sorted(p.name for p in tmp_path.glob("*.png"))
+    assert len(pngs) >= 2, pngs
+    text = "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []))
+    assert "truth" in text, "the notebook reports the synthetic truth"

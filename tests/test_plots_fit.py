@@ -109,7 +109,7 @@ def test_grid_file_plot_has_units_and_the_fits_ellipse(fitted, tmp_path):
 def test_landscape_ellipse_is_the_covariance_contour():
     """The drawn 1-sigma ellipse satisfies (x - c)^T C^-1 (x - c) = 2.30 at every point (linear axes), and
     in ln(theta) on a log axis."""
-    from diffsph.plots.landscape import _ellipse
+    from diffsph.plots.landscape import ellipse as _ellipse
 
     C = np.array([[4e-12, -1e-6], [-1e-6, 0.64]])
     fit = dict(names=["c2", "T_ign"], params={"c2": 2e-5, "T_ign": 720.0}, cov=C)

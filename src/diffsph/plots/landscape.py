@@ -22,7 +22,7 @@ from ..burn.rates import PARAM_UNITS
 from ..fit.grid import GridResult
 from . import pyplot
 
-__all__ = ["plot_landscape", "axis_label", "DCHI2_2D"]
+__all__ = ["plot_landscape", "axis_label", "ellipse", "DCHI2_2D"]
 
 #: Delta chi^2 of the 68.3 % and 95.4 % regions of two parameters
 DCHI2_2D = (2.30, 6.18)
@@ -34,7 +34,9 @@ def axis_label(name: str) -> str:
     return f"{name} [{u}]" if u else name
 
 
-def _ellipse(fit, xname, yname, logx, logy, k):
+def ellipse(fit, xname, yname, logx, logy, k):
+    """(x, y) of the ellipse (x - c)^T C^-1 (x - c) = k of a fit's ``{names, params, cov}`` in the plane of
+    two of its parameters (in ln theta on a log axis; module docstring); None if they are not both fitted."""
     names = list(fit["names"])
     if xname not in names or yname not in names:
         return None
@@ -104,7 +106,7 @@ def plot_landscape(result, path, title: str = "", fit: dict | None = None, truth
         ax.plot(x[i], y[j], "w*", ms=11, mec="k", label="grid minimum")
         if fit:
             for k, ls, lab in ((DCHI2_2D[0], "-", "fit 1 sigma"), (DCHI2_2D[1], "--", "fit 2 sigma")):
-                el = _ellipse(fit, order[0], order[1], logs[order[0]], logs[order[1]], k)
+                el = ellipse(fit, order[0], order[1], logs[order[0]], logs[order[1]], k)
                 if el is not None:
                     ax.plot(el[0], el[1], color="r", ls=ls, lw=1.2, label=lab)
             if order[0] in fit["params"] and order[1] in fit["params"]:
