@@ -219,11 +219,18 @@ def test_long_run_is_announced_before_it_starts_and_short_one_is_not(monkeypatch
 def test_late_estimate_uses_the_rate_after_the_first_interval(capsys):
     from diffsph.cli.common import Watch
 
+    from diffsph.cli import common
+
+    common.start_clock()
     w = Watch("x", dict(wall_s=1.0, particles=10, cloud_particles=0, steps=100))
     w(10, 100, 9.0)  # the first interval: compile + 10 steps
     w(20, 100, 11.0)  # 10 steps in 2 s after it: 80 left take 16 s
     e = capsys.readouterr().err
     assert "20 done in 11 s: estimated 16 s more" in e
+    quick = Watch("y", dict(wall_s=1.0, particles=10, cloud_particles=0, steps=100))
+    quick(10, 100, 1.0)
+    quick(20, 100, 1.1)  # 80 steps at 10 ms: the command ends well before 10 s
+    assert capsys.readouterr().err == ""
 
 
 def test_run_file_is_labelled_data_for_xarray(tmp_path):

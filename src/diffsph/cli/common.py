@@ -14,12 +14,46 @@ from ..base.progress import human_seconds
 
 __all__ = ["EXIT_OK", "EXIT_USAGE", "EXIT_SIMULATION", "UsageError", "StdoutError", "Parser", "out", "write",
            "STDOUT", "err", "one_line", "add_set", "add_progress", "progress_setting", "announce", "ESTIMATE_AT_S",
-           "check_out", "silence_stdout", "check_time", "Watch"]
+           "check_out", "silence_stdout", "check_time", "Watch", "start_clock", "elapsed"]
 
-#: runs and fits the cost model expects to take longer than this [s] are announced before they start
-#: (particles, steps, estimated wall time); a run that passes it unannounced (the machine was slower
-#: than the model's) is announced then, with the time left measured from the steps done (:class:`Watch`)
+#: commands the cost model expects to take longer than this [s] (counted from the start of the process,
+#: so the imports count) announce their runs before they start (particles, steps, estimated wall time);
+#: a run whose own measured rate says the command will pass it, when the model said it would not (a
+#: slower or busier machine), is announced after its second snapshot interval (:class:`Watch`)
 ESTIMATE_AT_S = 10.0
+
+_CLOCK = {"t0": None}
+
+
+def start_clock(process: bool = False) -> None:
+    """Called by ``cli.main``: the command's clock starts at the process's start for a ``diffsph``
+    command (``process``: main read ``sys.argv``; the interpreter's start and the imports count), else
+    at this call (``cli.main(argv)`` in a long-lived process: a notebook, the tests)."""
+    import time
+
+    now = time.perf_counter()
+    age = _process_age() if process else None
+    _CLOCK["t0"] = now - age if age is not None else now
+
+
+def _process_age():
+    """Seconds since this process started (Linux /proc), or None."""
+    try:
+        with open("/proc/self/stat") as f:
+            start_ticks = float(f.read().rsplit(")", 1)[1].split()[19])
+        with open("/proc/uptime") as f:
+            up = float(f.read().split()[0])
+        return max(0.0, up - start_ticks / os.sysconf("SC_CLK_TCK"))
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+def elapsed() -> float:
+    """Seconds on the command's clock (:func:`start_clock`; 0 before it started)."""
+    import time
+
+    t0 = _CLOCK["t0"]
+    return 0.0 if t0 is None else time.perf_counter() - t0
 
 EXIT_OK, EXIT_USAGE, EXIT_SIMULATION = 0, 2, 3
 
@@ -115,7 +149,7 @@ def announce(what: str, est: dict, force: bool = False) -> None:
     """One stderr line before long work: ``diffsph: exp6: 722 gas particles, 10000 steps; estimated
     13 s (cost model ...)``, when the estimate passes :data:`ESTIMATE_AT_S` (or ``force``). Nothing is
     asked: the work starts right after."""
-    if not force and not est["wall_s"] > ESTIMATE_AT_S:
+    if not force and not elapsed() + est["wall_s"] > ESTIMATE_AT_S:
         return
     cloud = f" + {est['cloud_particles']} cloud" if est.get("cloud_particles") else ""
     err(f"diffsph: {what}: {est['particles']} gas{cloud} particles, {est['steps']} steps; "
@@ -123,27 +157,30 @@ def announce(what: str, est: dict, force: bool = False) -> None:
 
 
 class Watch:
-    """``host.api.run``'s ``watch``: once a run that was not announced passes :data:`ESTIMATE_AT_S`,
-    one line with the particles, steps and the time left, measured from the rate of the snapshot
-    intervals after the first (the first one includes the compilation)."""
+    """``host.api.run``'s ``watch``: a short timed probe. After the second snapshot interval (the first
+    one includes the compilation) the rate of the steps since the first gives the time left; if the
+    command will then pass :data:`ESTIMATE_AT_S` and its run was not announced, one line says so, with
+    the particles, steps and that measured estimate."""
 
     def __init__(self, what: str, est: dict):
         self.what, self.est = what, est
-        self.done = est["wall_s"] > ESTIMATE_AT_S  # announced before it started
+        self.done = elapsed() + est["wall_s"] > ESTIMATE_AT_S  # announced before it started
         self.first = None  # (steps, seconds) at the end of the first interval
 
-    def __call__(self, steps_done: int, steps_total: int, elapsed: float) -> None:
+    def __call__(self, steps_done: int, steps_total: int, run_s: float) -> None:
         if self.first is None:
-            self.first = (steps_done, elapsed)
+            self.first = (steps_done, run_s)
             return
-        if self.done or elapsed <= ESTIMATE_AT_S or steps_done >= steps_total:
+        if self.done or steps_done >= steps_total:
+            return
+        s1, t1 = self.first
+        left = (run_s - t1) / max(steps_done - s1, 1) * (steps_total - steps_done)
+        if not elapsed() + left > ESTIMATE_AT_S:
             return
         self.done = True
-        s1, t1 = self.first
-        left = (elapsed - t1) / max(steps_done - s1, 1) * (steps_total - steps_done)
         cloud = f" + {self.est['cloud_particles']} cloud" if self.est.get("cloud_particles") else ""
         err(f"diffsph: {self.what}: {self.est['particles']} gas{cloud} particles, {steps_total} steps; "
-            f"{steps_done} done in {human_seconds(elapsed)}: estimated {human_seconds(left)} more "
+            f"{steps_done} done in {human_seconds(run_s)}: estimated {human_seconds(left)} more "
             "(measured rate; the cost model expected less)")
 
 

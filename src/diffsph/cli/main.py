@@ -28,7 +28,7 @@ from . import fit as fit_cmds
 from . import ignition as ignition_cmds
 from . import run as run_cmds
 from .common import (EXIT_OK, EXIT_SIMULATION, EXIT_USAGE, Parser, StdoutError, UsageError, err, one_line,
-                     silence_stdout, write)
+                     silence_stdout, start_clock, write)
 
 COMMANDS = {
     "run": ("run a scene and print its summary", run_cmds.configure_run, run_cmds.cmd_run),
@@ -57,6 +57,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    start_clock(process=argv is None)
     argv = sys.argv[1:] if argv is None else list(argv)
     try:
         parser = build_parser()
