@@ -7,13 +7,14 @@ Three grids (``--sources``):
                 ``fitting/exp6.toml`` (c2 on a log axis x T_ign, 4096 points in batches of 1024, diffsph grid's frozen default): every
                 point integrates the burn ODEs over the stored inert history and fits scale/baseline.
                 Its batches go through ``diffsph.fit.sharding.map_batches``. Throughput is the grid's own
-                ``points_per_s`` (points after the first batch / time after the first batch, so compile
-                is excluded), median over the timed calls; the inert history (``prepare_s``) is computed
+                ``points_per_s`` (since issue 17: all points over the evaluation time, the batch
+                function compiled ahead of time and timed apart; the results of earlier runs used
+                the points after the first batch over the time after it), median over the timed calls; the inert history (``prepare_s``) is computed
                 once (disk cache) and not counted.
 ``fit-coupled`` the same loss in ``coupled`` mode (two batches of ``--coupled-batch`` = 8 points, c2 x T_ign, at
                 ``--coupled-dx`` = 16 mm): every point is the reactive SPH run of the burn window; the
                 grid a user runs when the frozen model is not good enough. Throughput = the grid's own
-                ``points_per_s`` (the second batch; the first one compiles); one warm-up call, one timed.
+                ``points_per_s`` (the evaluation time, the compile timed apart); one warm-up call, one timed.
 ``simulate``    a batch of ``BurnParams`` (K on a log grid x T_ign, the other four at their defaults)
                 through a short ``integrator.simulate`` of ``exp6_inert`` with the O&H burn model and
                 smooth ignition (dx = 2 cm, S fixed steps; each evaluation returns the final mean particle

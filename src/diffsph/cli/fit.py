@@ -65,7 +65,7 @@ def _unit(name: str) -> str:
 #: the warning of a fit that stopped in frozen mode (the report's JSON carries mode and final_stage)
 FROZEN_WARNING = ("frozen: the frozen mode integrates the burn along one inert run and neglects the burn's feedback "
                   "on the flow; the intervals above are statistical only, not this model error (on the shipped exp6 "
-                  "twin the frozen c2 came out ~4x the truth: docs/fitting.md, 'frozen vs coupled'); polish with "
+                  "twin the frozen c2 came out ~4x the truth: docs/fitting.md, 'Frozen against coupled'); polish with "
                   "--set fit.mode=\"frozen+coupled\"")
 
 
