@@ -198,3 +198,37 @@ def test_usage():
     assert_one_line_error(*invoke())
     assert_one_line_error(*invoke("nonsense"))
     assert_one_line_error(*invoke("export", "x.h5", "--time", "soon"))
+
+
+def test_plot_defects_fixed_sod_panel_and_tube_figures(sod_run, tmp_path):
+    """The dimensionless Sod profile's fourth panel is p/rho (no R = 287 J/(kg K)); a tube's sensor figure
+    draws the ideal p2 and p5; the x-t diagram labels its lines outside the axes, spread apart."""
+    import xml.etree.ElementTree as ET
+
+    def texts(path):
+        return ["".join(t.itertext()).strip() for t in ET.parse(path).getroot().iter("{http://www.w3.org/2000/svg}text")]
+
+    rc, out, err = invoke("plot", sod_run["path"], "--outdir", tmp_path / "s", "--format", "svg")
+    assert rc == 0, err
+    prof = texts(tmp_path / "s" / "profiles.svg")
+    assert "p / rho  (= R T)" in prof and not any("p/(rho R)" in t for t in prof)
+    tube = tmp_path / "t.h5"
+    rc, out, err = invoke("run", "exp6", "--set", "numerics.dx=0.02", "--set", "run.t_end=8e-3", "--set",
+                          "run.n_snapshots=4", "--set", "run.records_per_snapshot=50", "--out", tube, "--no-progress")
+    assert rc == 0, err
+    rc, out, err = invoke("plot", tube, "--outdir", tmp_path / "t", "--format", "svg", "--time", "4e-3")
+    assert rc == 0, err
+    sens = texts(tmp_path / "t" / "sensors.svg")
+    assert "ideal p2" in sens and "ideal p5" in sens
+    xt = texts(tmp_path / "t" / "xt.svg")
+    assert {"S6", "S7", "S8", "membrane"} <= set(xt)
+    assert any("t = 4 ms" in t for t in texts(tmp_path / "t" / "profiles.svg"))
+
+
+def test_side_labels_keep_their_order_and_a_gap():
+    from diffsph.plots.run import _spread
+
+    ys = [0.0, 0.86, 0.955, 0.96, 1.0]  # the tube: ..., S5, S6, S7, S8 (and the wall) crowd the top
+    out = _spread(ys, 0.045)
+    assert all(b - a >= 0.045 - 1e-12 for a, b in zip(out, out[1:]))
+    assert out == sorted(out) and out[-1] <= 1.0 + 1e-12 and out[0] == 0.0

@@ -122,3 +122,21 @@ def test_landscape_ellipse_is_the_covariance_contour():
     d = np.stack([np.log(x / 2e-5), y - 720.0])
     q = np.einsum("in,ij,jn->n", d, np.linalg.inv(J @ C @ J), d)
     np.testing.assert_allclose(q, 6.18, rtol=1e-9)
+
+
+def test_fit_human_summary_has_units_reduced_chi2_and_the_frozen_warning(fitted):
+    from diffsph.cli.fit import FROZEN_WARNING, _human
+
+    rep = fitted["report"]
+    text = "\n".join(_human(rep))
+    assert f"c2 = {rep['params']['c2']:.6g} s +- {rep['stderr']['c2']:.3g} s" in text
+    assert f"T_ign = {rep['params']['T_ign']:.6g} K +- {rep['stderr']['T_ign']:.3g} K" in text
+    assert f"reduced chi^2 {rep['reduced_chi2']:.4g} with {rep['dof']} degrees of freedom (sigma from the data)" in text
+    assert f"! {FROZEN_WARNING}" in text
+    # what the report says about convergence is printed, a `convergence` dict too when there is one
+    rep2 = dict(rep, convergence={"gradient": 1.5e-9, "step": "small"}, converged=False, reason="max_iter")
+    text2 = "\n".join(_human(rep2))
+    assert "max_iter (NOT converged)" in text2 and "convergence: gradient 1.5e-09, step small" in text2
+    # profile-likelihood warnings of the report (kind `nonlinear`) reach the summary
+    rep3 = dict(rep, issues=[dict(kind="nonlinear", params=["c2"], message="profile and Gauss-Newton differ")])
+    assert "! nonlinear: profile and Gauss-Newton differ" in "\n".join(_human(rep3))

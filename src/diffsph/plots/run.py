@@ -168,8 +168,8 @@ def _spread(ys, gap):
     out = list(ys)
     for k in range(1, len(out)):
         out[k] = max(out[k], out[k - 1] + gap)
-    shift = max(0.0, out[-1] - 1.0) if out else 0.0  # pushed past the top: move the stack down
-    out = [y - shift for y in out]
+    if out:
+        out[-1] = min(out[-1], max(1.0, ys[-1]))  # pushed past the top: push the stack back down
     for k in range(len(out) - 2, -1, -1):
         out[k] = min(out[k], out[k + 1] - gap)
     return out
