@@ -9,7 +9,18 @@ from __future__ import annotations
 
 import sys
 
-__all__ = ["bar", "disabled", "human_seconds"]
+__all__ = ["bar", "disabled", "human_seconds", "tqdm_class"]
+
+
+def tqdm_class():
+    """``tqdm.auto.tqdm`` (a widget in a notebook with ipywidgets, else text), imported on first use and
+    without the warning tqdm gives in a notebook that lacks ipywidgets (it falls back to text then)."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        from tqdm.auto import tqdm
+    return tqdm
 
 
 def disabled(progress) -> bool | None:
@@ -21,8 +32,7 @@ def disabled(progress) -> bool | None:
 
 def bar(total=None, desc: str = "", unit: str = "it", progress=None, **kw):
     """A ``tqdm.auto.tqdm`` on stderr for ``total`` units (None: a counter), drawn per ``progress``."""
-    from tqdm.auto import tqdm  # imported on first use: `diffsph show` draws no bar
-
+    tqdm = tqdm_class()  # imported on first use: `diffsph show` draws no bar
     kw.setdefault("dynamic_ncols", True)
     kw.setdefault("leave", True)
     return tqdm(total=total, desc=desc, unit=unit, disable=disabled(progress), file=sys.stderr, **kw)

@@ -15,7 +15,7 @@ from __future__ import annotations
 import sys
 from typing import Optional, Sequence, TextIO
 
-from ..base.progress import disabled, human_seconds
+from ..base.progress import disabled, human_seconds, tqdm_class
 
 __all__ = ["ProgressBar", "format_line", "human_seconds"]
 
@@ -46,8 +46,7 @@ class ProgressBar:
     def __init__(self, total: Optional[int] = None, names: Optional[Sequence[str]] = None,
                  stream: Optional[TextIO] = None, force: bool = False,
                  min_interval: float = 0.1, width: int = 20, progress=None, desc: str = "fit"):
-        from tqdm.auto import tqdm  # imported when a fit starts
-
+        tqdm = tqdm_class()  # imported when a fit starts
         self.total, self.names = total, names
         setting = True if force else progress
         self._bar = tqdm(total=total, desc=desc, unit="it", file=stream if stream is not None else sys.stderr,
