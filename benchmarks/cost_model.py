@@ -22,7 +22,7 @@ import sys
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from _common import header, log, write_json  # noqa: E402
+from _common import header, loadavg, log, write_json  # noqa: E402
 
 FIT_ROWS = [
     ("sod", ["numerics.particles=2000", "run.t_end=0.1"]),
@@ -64,6 +64,30 @@ def measure(scene, overrides, coefficients=None):
     return row
 
 
+def fit_history(coefficients):
+    """The estimate a fit prints before its inert history (``Experiment.inert_plan``: steps from the ideal
+    reflection time, the cost model's time) against the history's run (cache off)."""
+    from diffsph.fit.config import load_fit_config
+    from diffsph.fit.problem import Problem
+    from diffsph.host.cost import estimate_steps
+
+    fc = load_fit_config(os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "fitting",
+                                      "exp6.toml"), ['fit.mode="frozen"', 'fit.overrides=["numerics.dx=16e-3"]',
+                                                     "fit.cache=false"])
+    prob = Problem(fc)
+    e = prob.experiments[0]
+    plan = e.inert_plan()
+    est = estimate_steps(plan["steps"], plan["particles"], plan["cloud_particles"], coefficients=coefficients)
+    prob.prepare()
+    h = e.history
+    steps = int(round(float(h.t[-1]) / float(e.model.dt)))
+    row = dict(what="exp6 fit inert history, dx = 16 mm", planned_steps=plan["steps"], steps=steps,
+               estimate_s=est["wall_s"], wall_s=float(h.wall_s), estimate_ratio=est["wall_s"] / float(h.wall_s),
+               steps_ratio=plan["steps"] / steps)
+    log(f"fit history: planned {plan['steps']} steps, ran {steps}; estimate {est['wall_s']:.1f} s, took {h.wall_s:.1f} s")
+    return row
+
+
 def fit(rows):
     A = np.array([[1.0, r["particles"], r["cloud_particles"], r["cloud_particles"] * r["burn"]] for r in rows])
     y = np.array([r["per_step_us"] for r in rows])
@@ -88,11 +112,13 @@ def main():
     out["coefficients_fitted"] = fit(fit_rows)
     check = [measure(s, o, out["coefficients_fitted"]) for s, o in CHECK_ROWS]
     out["check_rows"] = check
+    out["fit_history_check"] = fit_history(out["coefficients_fitted"])
     ratios = np.array([r["estimate_ratio"] for r in check])
     out["accuracy"] = dict(estimate_over_measured=[float(v) for v in ratios], min=float(ratios.min()),
                            max=float(ratios.max()), median=float(np.median(ratios)),
                            note="estimate / measured wall time on the check rows, with the coefficients fitted on "
                                 "the fit rows (the ones diffsph.host.cost.COST_MODEL holds, rounded)")
+    out["loadavg_after"] = loadavg()
     write_json(out, a.out)
     log(f"wrote {a.out}")
 
