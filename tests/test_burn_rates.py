@@ -262,3 +262,38 @@ def test_burn_rate_profiles():
     assert rel(prof["J_diff_kv"][1], 3 * 2.7 / 0.352e-3 * (1 + 0.276 * math.sqrt(Re))) < 1e-12
     gated = burn.burn_rate_profiles(T, P4, gate=True)
     assert float(gated["J_diff_kv"][0]) == 0.0 and float(gated["J_tot"][0]) == 0.0
+
+
+def test_eq14_at_T5_uses_the_ideal_reflected_shock_temperature_of_the_scene():
+    """burn.oh_temperature = "T5" (the default): tau_b2 = c2 exp(E_a2/(R T_5)) with T_5 of the ideal shock
+    tube of the scene's Table 2 states, whatever the gas temperature at the parcel; checked against a hand
+    calculation of the shock-tube relations (Anderson, Modern Compressible Flow, eqs. 7.94 and 7.23)."""
+    import math
+
+    from scipy.optimize import brentq
+
+    from diffsph.scenes.cloud import burn_params, burn_settings
+    from diffsph.scenes.load import load_scene
+
+    cfg = load_scene("exp6_burn")
+    bs, params = burn_settings(cfg), burn_params(cfg, jnp.float64)
+    assert bs.oh_temperature == "T5"
+    g, R = 1.4, 287.05
+    p4, rho4, p1, rho1 = 9.898e6, 127.7, 103000.0, 1.19
+    a1, a4 = math.sqrt(g * p1 / rho1), math.sqrt(g * p4 / rho4)
+    # p4/p1 = p2/p1 [1 - (g-1)(a1/a4)(p2/p1 - 1)/sqrt(2g(2g + (g+1)(p2/p1 - 1)))]^(-2g/(g-1))
+    f = lambda y: y * (1 - (g - 1) * (a1 / a4) * (y - 1) / math.sqrt(2 * g * (2 * g + (g + 1) * (y - 1)))) ** (
+        -2 * g / (g - 1)) - p4 / p1  # noqa: E731
+    y = brentq(f, 1.0001, 10.0)
+    Ms = math.sqrt((g + 1) / (2 * g) * (y - 1) + 1)
+    T1 = p1 / (rho1 * R)
+    T5 = T1 * (2 * (g - 1) * Ms**2 + (3 - g)) * ((3 * g - 1) * Ms**2 - 2 * (g - 1)) / ((g + 1) ** 2 * Ms**2)
+    assert bs.T_fixed == pytest.approx(T5, rel=1e-9)  # 927.7 K (Ms = 2.295; the paper's M_exp = 2.31 gives 937.1 K)
+    tau = 0.0139e-3 * math.exp(30.85e3 / (8.314462618 * T5))  # Table 3 test 4, c2 [ms], E_a2 [kJ/mol]
+    k = bs.specific_rate(1.0, 1.0, 40e-6, 2700.0, 800.0, jnp.asarray([600.0, 1400.0]), 0.0, 1e-3, 1.0, params)
+    assert np.allclose(np.asarray(k), 3.0 / tau, rtol=1e-12, atol=0)
+    # the local form stays available: it follows the gas at the parcel
+    bl = burn_settings(load_scene("exp6_burn", ['burn.oh_temperature="gas_local"']))
+    kl = np.asarray(bl.specific_rate(1.0, 1.0, 40e-6, 2700.0, 800.0, jnp.asarray([600.0, 1400.0]), 0.0, 1e-3, 1.0,
+                                     params))
+    assert kl[1] > 3.0 / tau > kl[0]

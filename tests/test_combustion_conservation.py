@@ -113,3 +113,15 @@ def test_heat_release_energy_gain_and_summary():
     assert res.summary["finite"] and rec["dust_mass"][1] < 1e-30 * rec["dust_mass"][0]
     np.testing.assert_allclose(rec["energy"][-1] - rec["energy"][0], Q * rec["dust_mass"][0], rtol=1e-12)
     assert np.all(np.isfinite(res.snapshots["dust_T"])) and np.all(res.snapshots["dust_T"] > 0)
+
+
+def test_eqs_5_and_7_as_printed_report_their_energy_error():
+    """burn.mass_exchange = "printed" adds the particle-side terms of eqs. (5) and (7), which nothing balances
+    on the gas side: the run's energy is not conserved, and the summary says by how much; the default merge
+    conserves it to round-off."""
+    merge = api.run(box_cfg(), check=True).summary
+    printed = api.run(box_cfg(burn__mass_exchange="printed"), check=True).summary
+    assert merge["energy_rel_error"] < 1e-12 and printed["burnt_mass_fraction"] == merge["burnt_mass_fraction"] == 1.0
+    # liquid Al at 1100 K holds e = 1.22 MJ/kg against the gas's c_v T = 0.79 MJ/kg: the printed terms take
+    # about half that difference from the burning cloud (0.027 kg/m^2) out of a box of 3.0e5 J/m^2
+    assert 1e-3 < printed["energy_rel_error"] < 5e-2

@@ -14,17 +14,30 @@ from diffsph.scenes import build
 # 0.005, mass loading 11) 0.15 m from the end wall, every coupling term on (see its TOML)
 
 
-@pytest.mark.parametrize("heating", ["gas", "split"])
-def test_closed_tube_with_every_coupling_term_conserves_mass_and_energy(heating):
-    r = run(load_scene("closed_cloud", [f'coupling.drag_heating="{heating}"']))
+@pytest.mark.parametrize("heating,thermo", [("gas", "aluminium"), ("split", "aluminium"), ("gas", "constant")])
+def test_closed_tube_with_every_coupling_term_conserves_mass_and_energy(heating, thermo):
+    r = run(load_scene("closed_cloud", [f'coupling.drag_heating="{heating}"', f'cloud.thermo="{thermo}"']))
     rec = r.records
     M, E = rec["mass"], rec["energy"]
     assert np.max(np.abs(M - M[0])) / M[0] < 1e-14
-    assert np.max(np.abs(E - E[0])) / E[0] < 1e-8  # measured 6e-16
+    assert np.max(np.abs(E - E[0])) / E[0] < 1e-12  # measured 6e-16
     # the coupling did work: the particles were heated and set moving
     assert r.summary["max_particle_temperature_K"] > 350.0
     assert r.summary["max_relative_velocity_m_s"] > 100.0
     assert float(np.max(rec["max_dT"])) > 20.0
+
+
+def test_closed_tube_conserves_energy_while_the_particles_freeze():
+    """Liquid aluminium parcels (950 K) in a cooler gas pass through the melting plateau, giving up the latent
+    heat of fusion: total energy (gas u + v^2/2, particles e(T_d) + v^2/2) stays exact."""
+    r = run(load_scene("closed_cloud", ["cloud.T0=950.0", "run.n_snapshots=10"]))
+    E = r.records["energy"]
+    assert np.max(np.abs(E - E[0])) / E[0] < 1e-12
+    Td = np.asarray(r.snapshots["dust_T"])
+    assert np.all(Td[0] > 934.5)  # all liquid at the start
+    assert np.min(Td[-1]) < 932.0  # some solid at the end: through the plateau (933.47 +- 1 K)
+    on_plateau = np.abs(Td - 933.47) < 1.0
+    assert on_plateau.any()  # caught freezing, at the melting point
 
 
 def _geometry(scene, over=()):

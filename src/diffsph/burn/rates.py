@@ -19,8 +19,10 @@ with the ignition switch s (:mod:`diffsph.burn.ignition`) and
 (the literal ``3\theta_j\hat\rho_j``, ``theta_factor="volume_fraction"``);
 see docs/physics.md for why the literal reading is 1000x too slow.
 Burn times: K&V eq. (13) :math:`\tau_{b1} = K d^2\phi^{-0.9}`, O&H eq. (14)
-:math:`\tau_{b2} = c_2\exp(E_{a2}/(R_g T))` with T the local gas temperature
-(or a fixed T5).
+:math:`\tau_{b2} = c_2\exp(E_{a2}/(R_g T_5))` with T_5 the reflected-shock temperature of the
+ideal shock tube (the paper's form; ``oh_temperature = "T5"``, the scene supplies T_5 from
+:func:`diffsph.exact.shocktube.ideal_shock_tube`), a fixed temperature (``"fixed"``) or the local gas
+temperature at the parcel (``"gas_local"``).
 
 Kinetic, eq. (11): :math:`J_{kin} = \pi d^2 n_p Z_{hyb}\exp(-E_{a1}/(R_g T_d))`
 (not gated by the ignition switch; the paper gates only the diffusive models).
@@ -62,6 +64,8 @@ __all__ = [
     "BurnSettings",
     "BURN_MODELS",
     "SCENE_MODELS",
+    "OH_TEMPERATURES",
+    "MASS_EXCHANGE",
     "tau_kv",
     "tau_oh",
     "reynolds_enhancement",
@@ -84,6 +88,10 @@ RHO_AL = 2700.0  #: aluminium material density [kg/m^3]
 #: p1 = 0.103 MPa, T1 = p1/(rho1 R) = 301.5 K, gamma = 1.4) [Pa]; T5 = 937.1 K
 P5_EXP6 = 2.4566e6
 
+#: names accepted by ``BurnSettings.oh_temperature`` (the temperature of eq. 14)
+OH_TEMPERATURES = ("T5", "fixed", "gas_local")
+#: names accepted by ``BurnSettings.mass_exchange``
+MASS_EXCHANGE = ("merge", "printed")
 #: names accepted by ``BurnSettings.model``
 BURN_MODELS = ("diff_kv", "diff_oh", "kin", "tot")
 #: the scene/fit spelling of each (``burn.model``, ``fit.burn_model``) -> ``BurnSettings.model``
@@ -125,8 +133,11 @@ class BurnSettings:
     theta_factor   : "one" (default) | "volume_fraction" -- f_theta of eq. (9)
     shrink         : True (default): d = d0 (m/m0)^(1/3) in tau_b1 and J_kin (d^2-law,
                      finite burnout); False: initial diameter d0 throughout
-    oh_temperature : "gas_local" (default) | "fixed" (uses T_fixed, e.g. T5)
-    T_fixed        : temperature for oh_temperature="fixed" [K]
+    oh_temperature : the temperature of eq. (14): "T5" (the paper's: T_fixed holds the scene's ideal
+                     reflected-shock T_5) | "fixed" (T_fixed) | "gas_local" (the gas at the parcel)
+    T_fixed        : temperature for oh_temperature="T5" or "fixed" [K]
+    mass_exchange  : particle side of the mass exchange: "merge" (conservative, default) | "printed"
+                     (eqs. 5 and 7 as printed; not energy-conserving, see diffsph.core.exchange)
     gate_kinetic   : also multiply J_kin by the ignition switch (default False)
     phi            : oxidiser volume fraction of eq. (13) (paper: 1)
     a_re           : 0.276 of eq. (9)
@@ -143,6 +154,7 @@ class BurnSettings:
     shrink: bool = True
     oh_temperature: str = "gas_local"
     T_fixed: float = 937.1
+    mass_exchange: str = "merge"
     gate_kinetic: bool = False
     phi: float = 1.0
     a_re: float = A_RE
@@ -266,8 +278,8 @@ def _diffusive_magnitude(m, m0, d0, T_g, Re, theta_d, params, settings, tau_name
             return pre * safe_div(jnp.asarray(m0) * safe_pow(x, 1.0 / 3.0), tau_kv(d0, params, settings.phi))
         return pre * safe_div(jnp.asarray(m), tau_kv(d0, params, settings.phi))
     if tau_name == "oh":
-        if settings.oh_temperature not in ("gas_local", "fixed"):
-            raise ValueError(f"oh_temperature must be 'gas_local' or 'fixed', got {settings.oh_temperature!r}")
+        if settings.oh_temperature not in OH_TEMPERATURES:
+            raise ValueError(f"oh_temperature must be one of {OH_TEMPERATURES}, got {settings.oh_temperature!r}")
         T = T_g if settings.oh_temperature == "gas_local" else settings.T_fixed
         return pre * jnp.asarray(m) / tau_oh(T, params)
     raise ValueError(f"unknown burn time {tau_name!r}")

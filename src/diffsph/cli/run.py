@@ -22,6 +22,7 @@ from ..io.export import CURVES, EXPORTS, nearest_snapshot, write_csv
 from ..io.runfile import read_result, write_result
 from ..plots.run import plot_all
 from ..scenes import builtin_scenes, load_scene
+from ..scenes.schema import SCHEMA
 from .common import EXIT_OK, EXIT_SIMULATION, add_set, check_out, err, one_line, out
 
 #: summary keys that ``run --json`` always carries (None when a value could not be measured)
@@ -128,7 +129,9 @@ def configure_show(p):
 def cmd_show(args) -> int:
     cfg = load_scene(args.scene, args.overrides)
     head = f"diffsph resolved config of {args.scene}" + (f" with {' '.join(args.overrides)}" if args.overrides else "")
-    sys.stdout.write(to_toml(cfg, header=head))
+    # the modelling choice behind each key the paper's table covers (scenes.schema.Field.note; docs/physics.md §10)
+    notes = {(sec, k): f.note for sec, fields in SCHEMA.items() for k, f in fields.items() if f.note and sec in cfg}
+    sys.stdout.write(to_toml(cfg, header=head, comments=notes))
     return EXIT_OK
 
 

@@ -3,10 +3,13 @@
 Record (every ``n_sub`` steps):
 - ``t`` [s]; ``p_sensors``, ``T_sensors`` (n_sensors,) [Pa], [K], linear interpolation between the particles that
   bracket each sensor (a sensor on a wall reads the wall-adjacent particle);
-- ``mass``, ``energy``: totals per unit area (gas internal + kinetic, plus particle thermal + kinetic);
+- ``mass``, ``energy``: totals per unit area (gas internal + kinetic, plus particle m e(T_d) + kinetic, with
+  the particle material's specific energy e(T) of ``model.dust.laws.enthalpy``);
 - ``max_Tg`` [K]; ``shock_x``: position of the steepest pressure jump [m]; ``contact_x``: the
   contact surface (Lagrangian: the last driver particle's cell face) [m];
 - two-phase runs add ``max_Td``, ``max_dv`` (max |v_g - v_d| at a particle), ``max_dT``,
+  ``max_a_drag`` (max drag acceleration of a parcel, r_s |v_g - v_d| [m/s^2]), ``max_a_coll`` (max |eq. 8
+  acceleration| of a parcel [m/s^2]; 0 with ``collision`` off),
   ``dust_mass``, ``burn_rate`` (cloud's total burn rate, kg/(m^2 s)), ``burn_rate_rad`` (burn rate
   weighted by T_d^4, the radiation-weighted intensity);
 - with ``Model.parcel_records`` (``run.parcel_records``): ``parcel_x`` [m], ``parcel_T`` [K] and, with a
@@ -18,7 +21,8 @@ from __future__ import annotations
 import jax.numpy as jnp
 
 from .cloud import cloud_geometry, gas_at
-from .exchange import burn_rate, relaxation_rates
+from .exchange import burn_rate, collision_forces, relaxation_rates
+from .numerics import safe_div
 from .gas import scheme
 
 
@@ -42,7 +46,7 @@ def totals(state, model):
     if state.dust is not None:
         d = state.dust
         mass = mass + jnp.sum(d.m)
-        energy = energy + jnp.sum(d.m * (model.dust.c_d * d.T + 0.5 * d.v**2))
+        energy = energy + jnp.sum(d.m * (model.dust.laws.enthalpy(d.T) + 0.5 * d.v**2))
     return mass, energy
 
 
@@ -100,9 +104,17 @@ def dust_diagnostics(state, f, geom, cg, params, model):
     own observables (``model.burn.observables``: one definition for runs, fits and exports)."""
     d = state.dust
     ga = gas_at(cg, f["rho"], state.gas.v, state.gas.u, f["p"], f["theta"], model)
+    r_s, _, Re, _ = relaxation_rates(d, ga, cg, model)
+    if model.dust.laws.collision:
+        Fc, _ = collision_forces(d, cg, jnp.abs(ga.v - d.v), model)
+        a_coll = jnp.max(jnp.abs(safe_div(Fc, d.m)))
+    else:
+        a_coll = jnp.zeros((), d.x.dtype)
     out = dict(
         max_Td=jnp.max(d.T),
         max_dv=jnp.max(jnp.abs(ga.v - d.v)),
+        max_a_drag=jnp.max(r_s * jnp.abs(ga.v - d.v)),
+        max_a_coll=a_coll,
         max_dT=jnp.max(jnp.abs(ga.T - d.T)),
         dust_mass=jnp.sum(d.m),
         burning_fraction=jnp.sum(d.m * d.g) / jnp.sum(d.m0),
@@ -111,7 +123,6 @@ def dust_diagnostics(state, f, geom, cg, params, model):
     if model.parcel_records:
         out.update(parcel_x=by_pid(d.x), parcel_T=by_pid(d.T))
     if model.burn is not None:
-        _, _, Re, _ = relaxation_rates(d, ga, cg, model)
         k, g_new = burn_rate(d, ga, cg, Re, params, model)
         out.update(model.burn.observables(k * d.m, d.T))
         if model.parcel_records:

@@ -13,6 +13,20 @@ Kinetic energy dissipated by drag, -sum_jb I_jb (vbar_j - vbar_b), goes to the g
 (``drag_heating = "gas"``) or half to each phase (``"split"``), so total energy is conserved to
 round-off (with no heat release). Mass exchange is an exact merge (mass, momentum, total energy).
 
+Particle energy. A parcel carries a temperature T_j; the heat it exchanges over a step, q_j [J/kg], is
+added to its specific energy and the new temperature is taken from the energy,
+T_j' = T(e(T_j) + q_j) (``model.dust.laws.add_heat``: e(T) may be a constant c_d T or a tabulated
+enthalpy with a melting plateau), and the run's total energy counts m_j (e(T_j) + v_j^2/2). The
+linearised exchange rates use the heat capacity c = de/dT at the mid-point state.
+
+Mass exchange, particle side (``model.burn.mass_exchange``): ``"merge"`` (conservative) leaves the
+burning parcel's specific energy and velocity as they are (the burnt mass leaves with them);
+``"printed"`` adds the particle-side terms of the paper's eqs. (5) and (7) as printed,
+de_i/dt = -(J/rho^_i)(e_i - e_b), dv_i/dt = -(J/rho^_i)(v_i - v_b) with the gas values interpolated at
+the parcel, over the step as the burnt fraction f = 1 - exp(-k dt): e_i' = e_i - f (e_i - u_b),
+v_i' = v_i - f (v_i - v_b). Nothing balances them on the gas side (eqs. 4 and 6 are the merge), so
+this form does not conserve energy or momentum; the run reports by how much.
+
 Stiff coupling. Drag and convective heat use the analytic solution of the two-body relaxation over
 the step (the kind of exponential update Phantom uses for dust, Price & Laibe 2015 style):
 
@@ -54,14 +68,15 @@ def _G(x):
     return jnp.where(small, 0.5 - x / 6.0, (1.0 - _E(xs)) / xs)
 
 
-def collision_forces(d: Dust, cg: CloudGeom, model):
+def collision_forces(d: Dust, cg: CloudGeom, slip, model):
     """Eq. (8) in volume form: F_ij = -(A_i dW(h_i) + A_k dW(h_k)), A = theta P_c V^2 (pairwise
-    antisymmetric); returns (F (M,), shares (2K, M)) for the compatible heating of the cloud."""
+    antisymmetric), P_c from the laws (``slip``: |v_g - v_d| at the parcels, for laws that use it);
+    returns (F (M,), shares (2K, M)) for the compatible heating of the cloud."""
     dm = model.dust
     K, G, M = dm.K_d, dm.K_d + 1, d.x.shape[0]
     ker = get_kernel(model.gas.kernel)
     pad = lambda q, kind="s": bnd.pad(q, G, model.bc, kind, model.x_min, model.x_max)
-    Pc = dm.laws.collision_pressure(cg.theta_d, dm.rho_mat)
+    Pc = dm.laws.collision_pressure(cg.theta_d, dm.rho_mat, slip)
     V = safe_div(d.m, cg.rho_hat_d)  # 0 for a burnt-out parcel
     A = cg.theta_d * Pc * V * V
     xp, hp, Ap = pad(d.x, "x"), pad(cg.h_d), pad(A)
@@ -88,7 +103,7 @@ def _collision_heat(S, vbar, model):
 def relaxation_rates(d: Dust, ga, cg: CloudGeom, model):
     """Drag rate r_s [1/s], convective heat rate r_T [1/s], Reynolds number and diameter of each parcel,
     by the laws the model was given (``model.dust.laws.relaxation_rates``)."""
-    return model.dust.laws.relaxation_rates(d.m, d.m0, d.v, ga, cg.rho_hat_d, model.dust, model.gas)
+    return model.dust.laws.relaxation_rates(d.m, d.m0, d.v, d.T, ga, cg.rho_hat_d, model.dust, model.gas)
 
 
 def burn_rate(d: Dust, ga, cg: CloudGeom, Re, params, model):
@@ -115,7 +130,7 @@ def _parcel_exchange(gh: Gas, dh: Dust, d: Dust, g: Gas, cg: CloudGeom, rho, p, 
     a_gas = F / g.m
     Sc = None
     if dm.laws.collision:
-        Fc, Sc = collision_forces(dh, cg, model)
+        Fc, Sc = collision_forces(dh, cg, jnp.abs(ga.v - dh.v), model)
         a_d = safe_div(Fc, d.m)
     else:
         a_d = jnp.zeros_like(d.x)
@@ -130,15 +145,16 @@ def _parcel_exchange(gh: Gas, dh: Dust, d: Dust, g: Gas, cg: CloudGeom, rho, p, 
     # its rate r_R = 6 eps sig (Tg + Td)(Tg^2 + Td^2)/(rho_m c_d d) joins r_T; an explicit update would
     # be unstable for the tiny diameters of nearly burnt-out parcels (r_R ~ 1/d).
     cv = gm.cv
+    c_d = dm.laws.heat_capacity(dh.T)
     r_H = r_T
     if dm.laws.radiation:
-        r_R = dm.laws.radiation_rate(ga.T, dh.T, dia, dm.rho_mat, dm.c_d)
+        r_R = dm.laws.radiation_rate(ga.T, dh.T, dia, dm.rho_mat, c_d)
         r_H = r_T + r_R
-    lamT = r_H * (1.0 + eps * dm.c_d / cv)
+    lamT = r_H * (1.0 + eps * c_d / cv)
     dT0 = it(g.u) / cv - d.T
-    Qdot = d.m * dm.c_d * r_H * dT0 * _E(lamT * dt)
+    Qdot = d.m * c_d * r_H * dT0 * _E(lamT * dt)
     burn = burn_rate(dh, ga, cg, Re, params, model) if model.burn is not None else None
-    return Idot, Qdot, a_d, Sc, burn
+    return Idot, Qdot, a_d, Sc, burn, c_d
 
 
 def exchange_step(state, gh: Gas, dh: Dust, geom, cg: CloudGeom, r, params, model):
@@ -152,7 +168,7 @@ def exchange_step(state, gh: Gas, dh: Dust, geom, cg: CloudGeom, r, params, mode
     # heat each parcel exchanges) is one long chain whose outputs feed the scatters back to the gas and
     # the parcel updates: computed once, behind a fusion boundary (diffsph.core.materialise; in the JVP of a
     # coupled step XLA:CPU otherwise re-derived it inside several consumers)
-    Idot, Qdot, a_d, Sc, burn = materialised(
+    Idot, Qdot, a_d, Sc, burn, c_mid = materialised(
         lambda a: _parcel_exchange(*a, model), (gh, dh, d, g, cg, r.rho, r.p, r.F, params), state.t)
     scatter = lambda q: jnp.zeros_like(g.x).at[cg.idx].add(cg.w * q[:, None])
     # velocities
@@ -174,10 +190,11 @@ def exchange_step(state, gh: Gas, dh: Dust, geom, cg: CloudGeom, r, params, mode
     heat_d = heat_d + Qdot
     if dm.laws.collision:
         heat_d = heat_d + _collision_heat(Sc, vbar_d, model)
-    new_mem_rates = (ag, heat_g / g.m, ad, safe_div(heat_d, d.m * dm.c_d))
+    laws = dm.laws
+    new_mem_rates = (ag, heat_g / g.m, ad, safe_div(heat_d, d.m * c_mid))
     heat_g, heat_d = dt * heat_g, dt * heat_d
     u_new = g.u + heat_g / g.m
-    T_new = d.T + safe_div(heat_d, d.m * dm.c_d)  # m = 0: temperature frozen
+    T_new = laws.add_heat(d.T, safe_div(heat_d, d.m))  # m = 0: temperature frozen
     xg_new, xf_new = scheme.move(g, r, vbar_g, model, dt)
     xd_new = d.x + dt * vbar_d
     if dm.laws.packing:
@@ -185,7 +202,7 @@ def exchange_step(state, gh: Gas, dh: Dust, geom, cg: CloudGeom, r, params, mode
         # kinetic energy they remove into the parcels' heat (physics.packing)
         walls = (x0, x1) if bc == "wall" else (None, None)
         vd_c, q_c, xd_new, pack_ok = dm.laws.pack(d.x, d.v, vd_new, d.m, dm.rho_mat, dt, walls)
-        T_new = T_new + safe_div(q_c, d.m * dm.c_d)
+        T_new = laws.add_heat(T_new, safe_div(q_c, d.m))
         # the predictor memory sees the constrained rates (dt = 0, the start-up evaluation: no change)
         if dt > 0:
             new_mem_rates = new_mem_rates[:2] + (ad + (vd_c - vd_new) / dt, new_mem_rates[3])
@@ -203,12 +220,18 @@ def exchange_step(state, gh: Gas, dh: Dust, geom, cg: CloudGeom, r, params, mode
         dmass = d.m * -jnp.expm1(-k * dt)  # in [0, m]: no negative mass
         M_b = scatter(dmass)
         P_b = scatter(dmass * vd_new)
-        E_b = scatter(dmass * (dm.c_d * T_new + 0.5 * vd_new**2 + dm.heat_release))
+        E_b = scatter(dmass * (laws.enthalpy(T_new) + 0.5 * vd_new**2 + dm.heat_release))
         m_g = g.m + M_b
         v_merge = (g.m * vg_new + P_b) / m_g
         u_new = (g.m * (u_new + 0.5 * vg_new**2) + E_b) / m_g - 0.5 * v_merge**2
         vg_new = v_merge
         m_d = d.m - dmass
+        if model.burn.mass_exchange == "printed":
+            # eqs. (5) and (7) as printed (module docstring): not balanced on the gas side
+            it = lambda q: jnp.sum(cg.w * q[cg.idx], axis=1)  # noqa: E731
+            f = -jnp.expm1(-k * dt)
+            T_new = laws.add_heat(T_new, -f * (laws.enthalpy(T_new) - it(u_new)))
+            vd_new = vd_new - f * (vd_new - it(vg_new))
     new_gas = Gas(xg_new, vg_new, u_new, m_g, xf_new)
     # pressureless parcels may cross (e.g. after a wall reflection): keep the cloud sorted along x
     # for its index stencil, carrying identities (pid) and predictor memory along

@@ -8,7 +8,7 @@ The physics a two-phase step uses is *passed in* through two static objects, so 
 imports a physics law or a burn model:
 
 - ``DustModel.laws``: the pointwise gas-parcel laws (drag, heat transfer, viscosity, radiation,
-  collisions, packing), an object with the methods of :class:`ParcelLawsProtocol`; the scenes layer
+  collisions, packing) and the particle material's thermophysics (e(T), c(T), T(e)), an object with the methods of :class:`ParcelLawsProtocol`; the scenes layer
   builds a :class:`diffsph.physics.laws.ParcelLaws` from the config;
 - ``Model.burn``: the burn model, an object with the methods of :class:`BurnProtocol`
   (:class:`diffsph.burn.rates.BurnSettings`), or None for an inert run.
@@ -48,14 +48,26 @@ class ParcelLawsProtocol(Protocol):
     radiation: bool  # radiative exchange, eqs. (2)-(3), is on
     packing: bool  # the hard-contact packing constraint is on
 
-    def relaxation_rates(self, m, m0, v_d, ga, rho_hat_d, dust, gas):
+    def relaxation_rates(self, m, m0, v_d, T_d, ga, rho_hat_d, dust, gas):
         """(drag rate r_s [1/s], convective heat rate r_T [1/s], Re [-], diameter [m]) per parcel."""
 
     def radiation_rate(self, T_g, T_d, dia, rho_mat, c_d):
-        """Linearised radiative relaxation rate r_R [1/s] per parcel."""
+        """Linearised radiative relaxation rate r_R [1/s] per parcel (``c_d``: its heat capacity)."""
 
-    def collision_pressure(self, theta_d, rho_mat):
-        """Particle pressure P_c(theta_d) of eq. (8) [Pa]."""
+    def enthalpy(self, T):
+        """Specific energy of the particle material e(T) [J/kg]."""
+
+    def heat_capacity(self, T):
+        """de/dT [J/(kg K)]."""
+
+    def temperature(self, e):
+        """T(e) [K], the inverse of ``enthalpy``."""
+
+    def add_heat(self, T, q):
+        """Temperature after adding the specific energy q [J/kg] at temperature T [K]."""
+
+    def collision_pressure(self, theta_d, rho_mat, slip):
+        """Particle pressure P_c of eq. (8) [Pa] (``slip``: |v_g - v_d| at the parcels [m/s])."""
 
     def pack(self, x, v, v_new, m, rho_mat, dt, walls):
         """(v, heat, x, ok) after the packing constraint."""
@@ -80,7 +92,6 @@ class DustModel:
 
     d0: float  # initial particle diameter [m]
     rho_mat: float  # material density [kg/m^3]
-    c_d: float  # specific heat [J/(kg K)]
     window: int  # gas particles per cloud-particle window
     K_d: int  # cloud-cloud stencil half-width
     eta_d: float  # cloud smoothing length factor

@@ -20,6 +20,7 @@ from ..burn.rates import SCENE_MODELS, BurnParams, BurnSettings
 from ..core.kernels import get_kernel
 from ..core.model import DustModel
 from ..core.state import Dust
+from ..exact.shocktube import ideal_shock_tube
 from ..physics.laws import ParcelLaws
 
 __all__ = ["auto_window", "init_cloud", "dust_model", "parcel_laws", "burn_settings", "burn_params"]
@@ -36,19 +37,37 @@ def auto_window(x_gas: np.ndarray, eta: float, support: float, x0: float, x1: fl
 
 
 def parcel_laws(cfg) -> ParcelLaws:
-    """The ``[coupling]`` section as the gas-parcel laws the exchange step is given."""
-    cp = cfg["coupling"]
+    """The ``[coupling]`` section (and the particle material's thermophysics of ``[cloud]``) as the
+    gas-parcel laws the exchange step is given."""
+    cp, c = cfg["coupling"], cfg["cloud"]
     return ParcelLaws(drag=cp["drag"], drag_constant=cp["drag_constant"], heat=cp["heat"], viscosity=cp["viscosity"],
                       prandtl=cp["prandtl"], radiation=cp["radiation"], emissivity=cp["emissivity"],
                       collision=cp["collision"], collision_law=cp["collision_law"], collision_ps=cp["collision_ps"],
-                      collision_a=cp["collision_a"], packing=cp["packing"], packing_fraction=cp["packing_fraction"])
+                      collision_a=cp["collision_a"], packing=cp["packing"], packing_fraction=cp["packing_fraction"],
+                      thermo=c["thermo"], c_d=c["c_d"], melt_width=c["melt_width"], conductivity=cp["conductivity"],
+                      collision_slip=cp["collision_slip"])
 
 
 def dust_model(cfg, window) -> DustModel:
     c, n, b = cfg["cloud"], cfg["numerics"], cfg["burn"]
-    return DustModel(d0=c["diameter"], rho_mat=c["rho_material"], c_d=c["c_d"], window=window, K_d=n["cloud_stencil"],
+    return DustModel(d0=c["diameter"], rho_mat=c["rho_material"], window=window, K_d=n["cloud_stencil"],
                      eta_d=n["cloud_eta"], laws=parcel_laws(cfg), drag_heating=cfg["coupling"]["drag_heating"],
                      heat_release=b["heat_release"])
+
+
+def oh_temperature(cfg) -> float:
+    """The temperature of eq. (14) for ``burn.oh_temperature`` "T5" (T_5 of the ideal shock tube of the
+    scene's driver and driven states, :func:`diffsph.exact.shocktube.ideal_shock_tube`) or "fixed"
+    (``burn.oh_T_fixed``) [K]; "gas_local", and a model without eq. (14), return ``oh_T_fixed`` (unused)."""
+    b = cfg["burn"]
+    L, R, g = cfg["left"], cfg["right"], cfg["gas"]
+    is_tube = cfg["scene"]["kind"] == "tube" and L["p"] > R["p"]
+    if b["oh_temperature"] != "T5" or (b["model"] != "oh" and not is_tube):
+        return b["oh_T_fixed"]
+    if not is_tube:
+        raise ConfigError("burn.oh_temperature = 'T5' needs a shock tube (scene.kind = 'tube', left.p > right.p) for "
+                          "the reflected-shock temperature; use 'fixed' with burn.oh_T_fixed, or 'gas_local'")
+    return float(ideal_shock_tube(L["p"], L["rho"], R["p"], R["rho"], g["gamma"], g["R"]).T5)
 
 
 def burn_settings(cfg) -> BurnSettings | None:
@@ -57,7 +76,8 @@ def burn_settings(cfg) -> BurnSettings | None:
     if b["model"] == "none":
         return None
     return BurnSettings(model=SCENE_MODELS[b["model"]], theta_factor=b["theta_factor"],
-                        shrink=b["kv_diameter"] == "current", oh_temperature=b["oh_temperature"], T_fixed=b["oh_T_fixed"],
+                        shrink=b["kv_diameter"] == "current", oh_temperature=b["oh_temperature"],
+                        T_fixed=oh_temperature(cfg), mass_exchange=b["mass_exchange"],
                         phi=b["phi"], latch=b["latch"], smooth=b["ignition"] == "smooth",
                         width=b["width"] if b["ignition"] == "smooth" else 0.0)
 

@@ -138,6 +138,9 @@ def _check_common(cfg):
         raise ConfigError(f"{cfg['scene']['kind']}: wave.eps must be > 0 (a dust-to-gas ratio)")
     if cfg["burn"]["model"] != "none":
         raise ConfigError(f"{cfg['scene']['kind']}: burning is not part of the analytic scenes (burn.model = 'none')")
+    if cfg["cloud"]["thermo"] != "constant":
+        raise ConfigError(f"{cfg['scene']['kind']}: the analytic solutions assume a constant particle heat capacity "
+                          "(cloud.thermo = 'constant', cloud.c_d)")
 
 
 # ---------------------------------------------------------------------------------------- dustywave

@@ -6,13 +6,17 @@ wrong types and out-of-range values are rejected when a config is loaded (:mod:`
 
 The burn parameters' names, defaults and units are those of :class:`diffsph.burn.rates.BurnParams`
 (the one list of them).
+
+``Field.note`` says, for each modelling choice of the paper's table in docs/physics.md (§10), what the
+paper says and why the default is what it is (``diffsph show`` prints it beside the key).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 from typing import Any, Callable
 
-from ..burn.rates import PARAM_UNITS, BurnParams
+from ..burn.rates import MASS_EXCHANGE, OH_TEMPERATURES, PARAM_UNITS, BurnParams
+from ..physics.thermo import THERMO_LAWS
 
 _BURN_DOC = {"K": "K&V burn constant", "c2": "O&H pre-factor", "Ea2": "O&H activation energy",
              "T_ign": "ignition temperature", "Ea1": "kinetic activation energy",
@@ -26,6 +30,7 @@ class Field:
     doc: str
     check: Callable[[Any], str | None] | None = None  # returns an error text or None
     choices: tuple | None = None
+    note: str = ""  # the modelling choice behind the default: what the paper says and why (docs/physics.md §10)
 
 
 def pos(v):
@@ -82,7 +87,18 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "theta_d": Field("float", 0.001, "initial particle volume fraction", frac),
         "diameter": Field("float", 40e-6, "particle diameter [m]", pos),
         "rho_material": Field("float", 2700.0, "particle material density [kg/m^3] (aluminium)", pos),
-        "c_d": Field("float", 900.0, "particle specific heat [J/(kg K)] (aluminium)", pos),
+        "thermo": Field("str", "aluminium", "particle e(T) law: 'aluminium' (NIST-JANAF c_p(T), solid and liquid, "
+                        "latent heat of melting at 933.47 K) or 'constant' (cloud.c_d)", choices=THERMO_LAWS,
+                        note="paper: silent (no heat capacity given); diffsph: aluminium's tabulated c_p(T) and "
+                             "melting, physics (c_p rises 900 -> 1200 J/(kg K) over 300-900 K; the particles reach "
+                             "933 K)"),
+        "c_d": Field("float", 900.0, "particle specific heat for thermo = 'constant' [J/(kg K)]", pos,
+                     note="paper: silent; used only with cloud.thermo = 'constant' (aluminium at 300 K: 899)"),
+        "melt_width": Field("float", 2.0, "thermo = 'aluminium': width of the melting plateau [K] (regularises "
+                            "isothermal melting; 0 < width < 100)",
+                            lambda v: None if 0 < v < 100 else "must be in (0, 100)",
+                            note="paper: silent; pure Al melts isothermally, the width only makes T(e) "
+                                 "differentiable"),
         "T0": Field("float", 0.0, "initial particle temperature [K]; 0 = the local gas temperature", nonneg),
         "u0": Field("float", 0.0, "initial particle velocity [m/s]"),
     },
@@ -90,14 +106,23 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "drag": Field("str", "ingebo", "drag law (physics.drag registry) or 'off'"),
         "drag_constant": Field("float", 0.0, "constant drag coefficient K [kg/(m^3 s)] for drag='constant'", nonneg),
         "heat": Field("str", "knudsen_katz", "Nusselt law (physics.heat registry) or 'off'"),
-        "viscosity": Field("str", "chapman_enskog", "gas viscosity law (physics.transport registry; Chapman-Enskog = the paper's Chapman & Cowling)"),
-        "prandtl": Field("float", 0.72, "gas Prandtl number", pos),
+        "viscosity": Field("str", "hard_sphere", "gas viscosity law (physics.transport registry): 'hard_sphere' "
+                           "(Chapman & Cowling's rigid-sphere first approximation, mu ~ sqrt(T)), 'chapman_enskog' "
+                           "(Lennard-Jones collision integral), 'sutherland', 'constant'",
+                           note="paper: 'Chapman and Cowling dynamic viscosity' [39]; diffsph: its rigid-sphere closed "
+                                "form (17 % below air at 900 K; 'chapman_enskog' fits air to 1.5 %)"),
+        "prandtl": Field("float", 0.72, "gas Prandtl number (coupling.conductivity = 'prandtl')", pos),
+        "conductivity": Field("str", "eucken", "gas conductivity from the viscosity: 'eucken' (k = mu (c_p + 5R/4), "
+                              "Pr = 0.737) or 'prandtl' (k = c_p mu / coupling.prandtl)", choices=("eucken", "prandtl"),
+                              note="paper: silent; diffsph: Eucken's relation, the conductivity of the same kinetic "
+                                   "theory as the viscosity (with the rigid-sphere mu, 28 % below air at 900 K)"),
         "radiation": Field("bool", True, "radiative exchange, eqs. (2)-(3)"),
         "emissivity": Field("float", 0.9, "particle emissivity", pos),
         "collision": Field("bool", False, "particle-particle collision term, eq. (8)"),
         "collision_law": Field("str", "harris_crighton", "particle-pressure law of eq. (8) (physics.collision registry)"),
         "collision_ps": Field("float", 10.0, "collision pressure scale P_s [Pa] (harris_crighton)", nonneg),
         "collision_a": Field("float", 10.0, "collision sound speed a_c [m/s] ('ideal' law)", nonneg),
+        "collision_slip": Field("float", 1.0, "C_s of the 'slip' law, P = C_s rho^_d |v_g - v_d|^2 [-]", nonneg),
         "drag_heating": Field("str", "gas", "where drag dissipation goes", choices=("gas", "split")),
         "packing": Field("bool", False, "hard-contact packing constraint for dense clouds (physics.packing): "
                          "inelastic parcel collisions at the packing fraction, the lost kinetic energy heats the parcels"),
@@ -115,8 +140,18 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "latch": Field("bool", True, "ignition latches once reached"),
         "theta_factor": Field("str", "one", "reading of theta_j in eq. (9)", choices=("one", "volume_fraction")),
         "kv_diameter": Field("str", "current", "diameter in eq. (13)", choices=("current", "initial")),
-        "oh_temperature": Field("str", "gas_local", "temperature in eq. (14)", choices=("gas_local", "fixed")),
+        "oh_temperature": Field("str", "T5", "temperature in eq. (14): 'T5' (the scene's ideal reflected-shock "
+                                "T_5, exact.shocktube), 'fixed' (burn.oh_T_fixed) or 'gas_local' (the gas at the parcel)",
+                                choices=OH_TEMPERATURES,
+                                note="paper: eq. (14) prints T_5; diffsph: T_5 of the ideal shock-tube relations "
+                                     "of the scene's Table 2 states"),
         "oh_T_fixed": Field("float", 937.0, "temperature for oh_temperature='fixed' [K]", pos),
+        "mass_exchange": Field("str", "merge", "particle side of the mass exchange: 'merge' (the burnt mass leaves "
+                               "with the parcel's specific energy and velocity; conservative) or 'printed' (eqs. 5 "
+                               "and 7 as printed; not energy-conserving)", choices=MASS_EXCHANGE,
+                               note="paper: eqs. (5), (7) relax the burning particle's e and v towards the gas's; "
+                                    "diffsph: the conservative merge (the printed form loses energy; measured in "
+                                    "docs/physics.md §10)"),
         "heat_release": Field("float", 0.0, "heat of combustion released to the gas [J/kg]", nonneg),
         "t_ign_observed": Field("float", 0.0, "observed ignition time after the shock's reflection at the end wall [s] "
                                 "(0 = none); inert runs then report max_Td at that time (summary ignition_estimate)",
