@@ -8,7 +8,8 @@ import pytest
 from diffsph import cli
 from diffsph.host import cost as coupling
 from diffsph.scenes.load import load_scene
-from diffsph.host.ignition import estimate, gas_temperature_steps, temperature_at_step, temperature_at_time
+from diffsph.host.ignition import (estimate, gas_temperature_steps, particle_above_gas_time, relative_velocity_peaks,
+                                   temperature_at_slip_peak, temperature_at_step, temperature_at_time)
 
 
 def _staircase(times, rises, t_end=10e-3, dt=2.5e-6, T0=300.0, width=20e-6, noise=0.0, seed=0):
@@ -62,6 +63,58 @@ def test_estimate_places_the_observation_after_the_reflection_at_the_end_wall():
     assert e["steps"][3]["t_mid_after_reflection"] == pytest.approx(2.46e-3, abs=20e-6)
 
 
+def _slip_curve(noise=2.0, seed=1, dt=2.5e-6):
+    """A max-relative-velocity history shaped like exp 6's: a 540 m/s shock-arrival plateau (5.40-5.70 ms),
+    the 200 m/s block of the reflected shock's interaction with the contact (7.85-7.96 ms, its maximum 215 m/s
+    at its front), a 75 m/s third peak, a 25 m/s decay between them, a 8 m/s bump (below the prominence
+    threshold) and noise."""
+    t = np.arange(0.0, 12e-3, dt)
+    box = lambda a, b, w=3e-6: 0.5 * (np.tanh((t - a) / w) - np.tanh((t - b) / w))  # noqa: E731
+    dv = 540.0 * box(5.40e-3, 5.70e-3) + 25.0 * np.exp(-np.clip(t - 5.70e-3, 0, None) / 1e-3) * (t > 5.70e-3)
+    dv += (215.0 - 15.0 * np.clip((t - 7.85e-3) / 0.11e-3, 0, 1)) * box(7.85e-3, 7.96e-3)
+    dv += 75.0 * box(8.85e-3, 8.95e-3) + 8.0 * np.exp(-0.5 * ((t - 6.8e-3) / 30e-6) ** 2)
+    dv += noise * np.abs(np.random.default_rng(seed).standard_normal(t.size))
+    return t, dv
+
+
+def test_relative_velocity_peaks_of_a_synthetic_history_are_found_by_prominence():
+    t, dv = _slip_curve()
+    peaks = relative_velocity_peaks(t, dv)
+    assert len(peaks) == 3  # the 8 m/s bump and the noise are not peaks
+    first, second, third = peaks
+    assert 5.40e-3 <= first["t"] <= 5.70e-3 and first["dv_m_s"] == pytest.approx(540.0, abs=8.0)
+    # the second: its maximum at the block's front, its extent the block
+    assert second["t"] == pytest.approx(7.85e-3, abs=20e-6)  # the noise moves the raw maximum along the front
+    assert second["dv_m_s"] == pytest.approx(215.0, abs=10.0)
+    assert second["t_start"] == pytest.approx(7.85e-3, abs=10e-6) and second["t_end"] == pytest.approx(7.96e-3, abs=10e-6)
+    assert third["t"] == pytest.approx(8.9e-3, abs=60e-6)
+    # robust: the same peaks with three times the noise (up to ~20 m/s) and a coarser record; the
+    # unsmoothed maximum then lies somewhere in the block
+    t2, dv2 = _slip_curve(noise=6.0, seed=7, dt=10e-6)
+    p2 = relative_velocity_peaks(t2, dv2)
+    assert len(p2) == 3 and 7.84e-3 <= p2[1]["t"] <= 7.97e-3
+    assert p2[1]["t_start"] == pytest.approx(7.85e-3, abs=15e-6) and p2[1]["t_end"] == pytest.approx(7.96e-3, abs=15e-6)
+    # the particle temperature at the second peak is read at its time, with its range over the peak
+    Td = 300.0 + 60e3 * np.clip(t - 5.4e-3, 0, None)
+    e = temperature_at_slip_peak({"t": t, "max_Td": Td}, peaks)
+    assert e["T_ign_K"] == pytest.approx(300.0 + 60e3 * (second["t"] - 5.4e-3), abs=0.1)
+    assert e["T_range_K"][0] <= e["T_ign_K"] <= e["T_range_K"][1]
+    assert temperature_at_slip_peak({"t": t, "max_Td": Td}, peaks[:1]) is None
+
+
+def test_particle_rises_above_gas_for_good_at_the_last_crossing():
+    t = np.linspace(0.0, 40e-3, 4001)
+    Tg = 1400.0 - 1e4 * np.clip(t - 15e-3, 0, None)  # the gas cools after 15 ms
+    Td = 300.0 + 900.0 * (1 - np.exp(-t / 5e-3))
+    Td[(t > 3e-3) & (t < 3.1e-3)] = 1500.0  # an early excursion above the gas does not count
+    ta = particle_above_gas_time({"t": t, "max_Tg": Tg, "max_Td": Td})
+    # analytic crossing: 300 + 900 (1 - e^{-t/5ms}) = 1400 - 1e4 (t - 15 ms)
+    from scipy.optimize import brentq
+    exact = brentq(lambda s: 300.0 + 900.0 * (1 - np.exp(-s / 5e-3)) - 1400.0 + 1e4 * (s - 15e-3), 15e-3, 40e-3)
+    assert ta == pytest.approx(exact, abs=1e-6)
+    assert particle_above_gas_time({"t": t, "max_Tg": Tg + 1e4, "max_Td": Td}) is None
+
+
 def test_ignition_verb_prints_both_estimates_as_json(capsys):
     rc = cli.main(["ignition", "exp6_inert", "--set", "numerics.dx=16e-3", "--set", "run.t_end=8.6e-3",
                    "--set", "run.n_snapshots=2", "--set", "run.records_per_snapshot=860",
@@ -72,6 +125,20 @@ def test_ignition_verb_prints_both_estimates_as_json(capsys):
     assert 600.0 < e["from_observation"]["T_ign_K"] < 800.0
     assert len(e["steps"]) >= 4 and e["from_steps"]["step"] == 4
     assert 5.4e-3 < e["t_reflection_s"] < 5.6e-3
+    # the second relative-velocity peak: the reflected shock meeting the contact, ~2.3 ms after the reflection
+    fp = e["from_slip_peak"]
+    assert fp["peak"] == 2 and 1.8e-3 < fp["t_after_reflection"] < 2.8e-3
+    assert 100.0 < fp["dv_m_s"] < 300.0 and 600.0 < fp["T_ign_K"] < 900.0
+
+
+def test_ignition_verb_draws_the_figure(tmp_path, capsys):
+    png = tmp_path / "ign.png"
+    rc = cli.main(["ignition", "exp6_inert", "--set", "numerics.dx=16e-3", "--set", "run.t_end=8.6e-3",
+                   "--set", "run.n_snapshots=2", "--set", "run.records_per_snapshot=860", "--plot", str(png),
+                   "--observed-time", "1.4e-3"])
+    assert rc == 0 and png.stat().st_size > 10000
+    text = capsys.readouterr().out
+    assert "relative-velocity peak 2" in text and "from step 4" in text and str(png) in text
 
 
 def test_ignition_verb_rejects_a_scene_without_cloud(capsys):

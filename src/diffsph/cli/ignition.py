@@ -1,12 +1,17 @@
 """``diffsph ignition``: the paper's ignition-temperature estimate from an inert run (section 4.2).
 
-    diffsph ignition SCENE [--set section.key=value]... [--observed-time T] [--step N] [--json]
+    diffsph ignition SCENE [--set section.key=value]... [--observed-time T] [--step N] [--peak N]
+                     [--json] [--plot FILE.png]
 
 runs SCENE as an *inert* two-phase tube (``burn.model`` is forced to ``none``; the scene must have a
-cloud) and prints (a) with ``--observed-time T`` (seconds after the incident shock's reflection at
-the end wall, the experiments' reference) the maximum particle temperature at that time, and (b)
-the steps of the maximum gas temperature curve with the particle temperature within step N (the
-paper: the 4th). Exit codes as ``diffsph run`` (0 ok, 2 user error, 3 a run that went bad).
+cloud) and prints (s) the maximum particle temperature at the second relative-velocity peak (the
+paper's stand-in for the observed ignition time; ``--peak N`` another), (b) the steps of the maximum
+gas temperature curve with the particle temperature within step N (the paper: the 4th), (a) with
+``--observed-time T`` (seconds after the incident shock's reflection at the end wall, the experiments'
+reference) the maximum particle temperature at that time, and when max T_d rises above max T_g for
+good. ``--plot`` draws the Fig. 4/5-style figure with the three marked (:mod:`diffsph.plots.ignition`).
+Times are printed on both clocks: after the membrane's rupture (the run's, the paper's Fig. 4) and
+after the reflection. Exit codes as ``diffsph run`` (0 ok, 2 user error, 3 a run that went bad).
 
 Wiring (cli/main.py): ``COMMANDS["ignition"] = (HELP, add_arguments, run)``.
 """
@@ -19,7 +24,7 @@ from ..base.text import dumps
 from ..host.api import run as run_scene
 from ..host.ignition import estimate
 from ..scenes import load_scene
-from .common import add_set
+from .common import add_set, check_out
 
 HELP = "estimate the particle ignition temperature from an inert run (paper section 4.2)"
 
@@ -31,7 +36,10 @@ def add_arguments(p) -> None:
                    help="observed ignition time after the shock's reflection at the end wall [s]")
     p.add_argument("--step", type=int, default=4, metavar="N",
                    help="which rise of the maximum gas temperature marks ignition (default 4, the paper's)")
+    p.add_argument("--peak", type=int, default=2, metavar="N",
+                   help="which relative-velocity peak stands in for the observed ignition time (default 2, the paper's)")
     p.add_argument("--json", action="store_true", help="print the estimate as JSON on stdout")
+    p.add_argument("--plot", metavar="FILE.png", help="draw the Fig. 4/5-style figure with the estimates marked")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
 
 
@@ -48,15 +56,27 @@ def run(args) -> int:
         raise ConfigError(f"ignition: scene {args.scene!r} is not a shock tube (scene.kind = {cfg['scene']['kind']!r})")
     if args.step < 1:
         raise ConfigError("ignition: --step must be >= 1")
+    if args.peak < 1:
+        raise ConfigError("ignition: --peak must be >= 1")
+    dest = check_out(args.plot, "--plot") if args.plot else None
     progress = not args.json and not args.no_progress and sys.stderr.isatty()
     res = run_scene(cfg, progress=progress, check=True)
     try:
-        e = estimate(res.records, cfg, observed_time_s=args.observed_time, step=args.step)
+        e = estimate(res.records, cfg, observed_time_s=args.observed_time, step=args.step, slip_peak=args.peak)
     except ValueError as err:
         raise ConfigError(f"ignition: {err}") from None
     e["scene"] = cfg["scene"]["name"]
     e["step_used"] = args.step
+    e["peak_used"] = args.peak
+    e["clock"] = "t: after membrane rupture (the run's clock, the paper's Fig. 4); *_after_reflection: after the " \
+                 "incident shock's reflection at the end wall (the experiments')"
     e["max_relative_velocity_m_s"] = res.summary.get("max_relative_velocity_m_s")
+    for k in ("max_drag_acceleration_m_s2", "max_collision_acceleration_m_s2"):
+        e[k] = res.summary.get(k)
+    if dest is not None:
+        from ..plots.ignition import plot_ignition
+
+        e["plot"] = plot_ignition(res.records, e, dest, title=f"{e['scene']}: inert run, ignition estimates")
     if args.json:
         sys.stdout.write(dumps(e, indent=2) + "\n")
         return 0
@@ -68,6 +88,15 @@ def run(args) -> int:
     for i, st in enumerate(e["steps"], 1):
         rel = st["t_mid_after_reflection"]
         out(f"  step {i}: {_fmt_ms(rel)}  {st['T_before']:7.1f} K -> {st['T_after']:7.1f} K\n")
+    for i, pk in enumerate(e["slip_peaks"], 1):
+        out(f"  relative-velocity peak {i}: {pk['dv_m_s']:6.1f} m/s at {_fmt_ms(pk['t']).strip()} after rupture, "
+            f"{_fmt_ms(pk['t_after_reflection']).strip()} after the reflection\n")
+    fp = e["from_slip_peak"]
+    if fp is None:
+        out(f"  (fewer than {args.peak} relative-velocity peaks: no estimate from them; run longer?)\n")
+    else:
+        out(f"T_ign at relative-velocity peak {args.peak}: {fp['T_ign_K']:.1f} K (max particle temperature at "
+            f"{_fmt_ms(fp['t']).strip()} after rupture; {fp['T_range_K'][0]:.1f}-{fp['T_range_K'][1]:.1f} K over the peak)\n")
     fs = e["from_steps"]
     if fs is None:
         out(f"  (fewer than {args.step} steps: no estimate from the steps; run longer?)\n")
@@ -77,4 +106,9 @@ def run(args) -> int:
     fo = e["from_observation"]
     if fo is not None:
         out(f"T_ign at the observed time {fo['observed_time_s'] * 1e3:.3f} ms after the reflection: {fo['T_ign_K']:.1f} K\n")
+    ta = e["particle_above_gas_s"]
+    out("max T_d above max T_g " + ("not by the end of the run\n" if ta is None else
+                                    f"from {_fmt_ms(ta).strip()} after rupture to the end of the run\n"))
+    if e.get("plot"):
+        out(f"figure: {e['plot']}\n")
     return 0
