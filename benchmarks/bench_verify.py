@@ -32,7 +32,8 @@ Rows (``--parts``, all by default):
 meaningful; the exp6 runs take minutes and are left out unless named in ``--parts``, then at dx = 16 mm
 to 8.6 ms).
 
-Usage: ``python benchmarks/bench_verify.py --out results/verify.json [--quick] [--parts dustywave,relaxed]``
+Usage: ``python benchmarks/bench_verify.py --out results/verify.json [--quick] [--parts dustywave,relaxed]
+[--update]`` (``--update``: re-measure only the parts named, keep the file's other rows).
 """
 from __future__ import annotations
 
@@ -238,6 +239,9 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--parts", default=None, help=f"comma list of {', '.join(PARTS)} (default all; "
                                                   "--quick: dustywave, relaxed, conservation, combustion)")
+    ap.add_argument("--update", action="store_true",
+                    help="keep the rows of the existing --out file that these parts do not re-measure (each kept "
+                         "row records the date it was measured in 'measured')")
     a = ap.parse_args(argv)
     if a.parts is None:
         a.parts = "dustywave,relaxed,conservation,combustion" if a.quick else ",".join(PARTS)
@@ -254,6 +258,18 @@ def main(argv=None):
         out["rows"] += PARTS[name](a.quick)
     out["total_s"] = time.perf_counter() - t0
     out["loadavg_after"] = C.loadavg()
+    for r in out["rows"]:
+        r.setdefault("measured", out["date"])
+    if a.update and os.path.exists(a.out):
+        import json
+
+        with open(a.out) as fh:
+            old = json.load(fh)
+        new_ids = {r["id"] for r in out["rows"]}
+        kept = [dict(r, measured=r.get("measured", old.get("date"))) for r in old.get("rows", []) if r["id"] not in new_ids]
+        out["rows"] = kept + out["rows"]
+        out["updated_parts"] = a.parts.split(",")
+        out["command"] += f" (rows of other parts kept from {old.get('date')})"
     out["failed"] = [r["id"] for r in out["rows"] if not r.get("finite", True)
                      or any(not p.get("finite", True) for p in r.get("points", []))]
     bad = C.write_json(out, a.out)

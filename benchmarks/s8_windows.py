@@ -4,16 +4,17 @@
 RESULTS.md row ``verify-exp6-inert-p5`` compares one plateau value (p5 from ``summary``); the paper
 (sec. 4.2) says only that S8 shows "a slightly higher pressure level" with the cloud. This diagnostic
 (not a report section) runs exp6 and exp6_inert (all coupling terms, and drag alone) at dx = 4 mm to
-9 ms and prints the mean S8 pressure change, cloud / gas - 1, in windows measured from the gas-only
-run's reflection time. The JSON records both runs' reflection times (at dx = 4 mm the cloud delays the
+40 ms and prints the mean S8 pressure change, cloud / gas - 1, in windows measured from the gas-only
+run's reflection time (to 34.4 ms after it: the particles, heated to ~1200 K, start returning heat to
+the cooling gas after ~20 ms). The JSON records both runs' reflection times (at dx = 4 mm the cloud delays the
 reflection by under 1 us, so the windows compare levels, not a shifted front).
 
 ``--variants`` adds the modelling choices the paper leaves open, one at a time against the defaults
 (Nusselt law: Ranz-Marshall, conduction only Nu = 2; drag law: Schiller-Naumann, Gilbert; radiation
 off; drag dissipation split between the phases), to see whether any of them turns the sign.
 
-    python benchmarks/s8_windows.py              # ~40 s; writes results/s8_windows.json
-    python benchmarks/s8_windows.py --variants   # ~2.5 min
+    python benchmarks/s8_windows.py              # ~5 min on 2 shared cores; writes results/s8_windows.json
+    python benchmarks/s8_windows.py --variants   # ~15 min
 """
 from __future__ import annotations
 
@@ -23,7 +24,8 @@ import sys
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 
-WINDOWS_MS = [(0.02, 0.1), (0.1, 0.25), (0.25, 0.5), (0.5, 1.0), (1.0, 2.0), (2.0, 3.0), (3.0, 3.4)]
+WINDOWS_MS = [(0.02, 0.1), (0.1, 0.25), (0.25, 0.5), (0.5, 1.0), (1.0, 2.0), (2.0, 3.0), (3.0, 5.0), (5.0, 10.0),
+              (10.0, 15.0), (15.0, 20.0), (20.0, 25.0), (25.0, 30.0), (30.0, 34.4)]
 
 
 VARIANTS = (("nu_ranz_marshall", ['coupling.heat="ranz_marshall"']),
@@ -47,7 +49,7 @@ def main(argv=None):
     import _common as C
     import bench_verify as BV
 
-    t_end, dx = 9e-3, 4e-3
+    t_end, dx = 40e-3, 4e-3
     base = [f"run.t_end={t_end}", "run.n_snapshots=4", f"run.records_per_snapshot={int(round(t_end / 5e-6 / 4))}",
             f"numerics.dx={dx}"]
     cases = (("gas", "exp6", []), ("inert", "exp6_inert", []),

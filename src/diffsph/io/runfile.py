@@ -50,6 +50,8 @@ RECORD_UNITS = {
     "max_Td": "K",
     "max_dv": "m/s",
     "max_dT": "K",
+    "max_a_drag": "m/s^2",
+    "max_a_coll": "m/s^2",
     "dust_mass": "kg/m^2",
     "burn_rate": "kg/(m^2 s)",
     "burn_rate_rad": "kg/(m^2 s)",  # the burn rate weighted by the dimensionless (T_d/1000 K)^4

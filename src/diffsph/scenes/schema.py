@@ -82,7 +82,9 @@ SCHEMA: dict[str, dict[str, Field]] = {
     },
     "cloud": {
         "enabled": Field("bool", False, "a particle cloud is present"),
-        "x0": Field("float", 5.69, "cloud start [m]"),
+        "x0": Field("float", 5.69, "cloud start [m]",
+                    note="paper: an 80 mm cloud 10-90 mm from the end wall (its placement is ambiguous); diffsph: "
+                         "5.69-5.77 m"),
         "x1": Field("float", 5.77, "cloud end [m]"),
         "theta_d": Field("float", 0.001, "initial particle volume fraction", frac),
         "diameter": Field("float", 40e-6, "particle diameter [m]", pos),
@@ -99,13 +101,17 @@ SCHEMA: dict[str, dict[str, Field]] = {
                             lambda v: None if 0 < v < 100 else "must be in (0, 100)",
                             note="paper: silent; pure Al melts isothermally, the width only makes T(e) "
                                  "differentiable"),
-        "T0": Field("float", 0.0, "initial particle temperature [K]; 0 = the local gas temperature", nonneg),
+        "T0": Field("float", 0.0, "initial particle temperature [K]; 0 = the local gas temperature", nonneg,
+                    note="paper: particles 'at rest under ambient conditions'; diffsph: the local gas temperature"),
         "u0": Field("float", 0.0, "initial particle velocity [m/s]"),
     },
     "coupling": {
-        "drag": Field("str", "ingebo", "drag law (physics.drag registry) or 'off'"),
+        "drag": Field("str", "ingebo", "drag law (physics.drag registry) or 'off'",
+                      note="paper: Ingebo [37]; diffsph: 27 Re^-0.84 as published with a Stokes floor below Re = 0.48, "
+                           "no cap (10x below standard-sphere drag at Re ~ 3000)"),
         "drag_constant": Field("float", 0.0, "constant drag coefficient K [kg/(m^3 s)] for drag='constant'", nonneg),
-        "heat": Field("str", "knudsen_katz", "Nusselt law (physics.heat registry) or 'off'"),
+        "heat": Field("str", "knudsen_katz", "Nusselt law (physics.heat registry) or 'off'",
+                      note="paper: 'Knudsen Nusselt number' [38], no formula; diffsph: Nu = 2 + 0.459 Re^0.55 Pr^0.33"),
         "viscosity": Field("str", "hard_sphere", "gas viscosity law (physics.transport registry): 'hard_sphere' "
                            "(Chapman & Cowling's rigid-sphere first approximation, mu ~ sqrt(T)), 'chapman_enskog' "
                            "(Lennard-Jones collision integral), 'sutherland', 'constant'",
@@ -116,14 +122,20 @@ SCHEMA: dict[str, dict[str, Field]] = {
                               "Pr = 0.737) or 'prandtl' (k = c_p mu / coupling.prandtl)", choices=("eucken", "prandtl"),
                               note="paper: silent; diffsph: Eucken's relation, the conductivity of the same kinetic "
                                    "theory as the viscosity (with the rigid-sphere mu, 28 % below air at 900 K)"),
-        "radiation": Field("bool", True, "radiative exchange, eqs. (2)-(3)"),
-        "emissivity": Field("float", 0.9, "particle emissivity", pos),
-        "collision": Field("bool", False, "particle-particle collision term, eq. (8)"),
-        "collision_law": Field("str", "harris_crighton", "particle-pressure law of eq. (8) (physics.collision registry)"),
+        "radiation": Field("bool", True, "radiative exchange, eqs. (2)-(3)",
+                           note="paper: eqs. (2)-(3), whose units lack the surface per volume; diffsph: 6 theta_d/d "
+                                "eps sigma (T_g^4 - T_d^4)"),
+        "emissivity": Field("float", 0.9, "particle emissivity", pos, note="paper: 0.9 [8]"),
+        "collision": Field("bool", False, "particle-particle collision term, eq. (8)",
+                           note="paper: eq. (8) on, no pressure law; diffsph: off (Harris-Crighton gives ~2e-8 Pa "
+                                "and its stiff core ends exp6_inert when parcels pair at the wall; docs/physics.md §5)"),
+        "collision_law": Field("str", "harris_crighton", "particle-pressure law of eq. (8) (physics.collision registry)",
+                               note="paper: silent; 'slip' makes the paper's collision ~ drag statement hold"),
         "collision_ps": Field("float", 10.0, "collision pressure scale P_s [Pa] (harris_crighton)", nonneg),
         "collision_a": Field("float", 10.0, "collision sound speed a_c [m/s] ('ideal' law)", nonneg),
         "collision_slip": Field("float", 1.0, "C_s of the 'slip' law, P = C_s rho^_d |v_g - v_d|^2 [-]", nonneg),
-        "drag_heating": Field("str", "gas", "where drag dissipation goes", choices=("gas", "split")),
+        "drag_heating": Field("str", "gas", "where drag dissipation goes", choices=("gas", "split"),
+                              note="paper: silent; diffsph: to the gas (the dissipation happens in its boundary layer)"),
         "packing": Field("bool", False, "hard-contact packing constraint for dense clouds (physics.packing): "
                          "inelastic parcel collisions at the packing fraction, the lost kinetic energy heats the parcels"),
         "packing_fraction": Field("float", 0.55, "packing fraction theta_p at which parcels touch (< theta_cp = 0.6 "
@@ -134,12 +146,18 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "preset": Field("str", "", "Table 3 preset (test3..test7) or '' for the values below"),
         **{name: Field("float", float(getattr(BurnParams(), name)), f"{_BURN_DOC[name]} [{PARAM_UNITS[name]}]", pos)
            for name in BurnParams._fields},
-        "phi": Field("float", 1.0, "oxidiser volume fraction in eq. (13)", pos),
-        "ignition": Field("str", "smooth", "ignition switch", choices=("sharp", "smooth")),
+        "phi": Field("float", 1.0, "oxidiser volume fraction in eq. (13)", pos, note="paper: sum phi = 1"),
+        "ignition": Field("str", "smooth", "ignition switch", choices=("sharp", "smooth"),
+                          note="paper: sharp, T > T_ign (eq. 9); diffsph: a logistic of burn.width, differentiable "
+                               "in T_ign"),
         "width": Field("float", 5.0, "smooth switch width [K]", pos),
-        "latch": Field("bool", True, "ignition latches once reached"),
-        "theta_factor": Field("str", "one", "reading of theta_j in eq. (9)", choices=("one", "volume_fraction")),
-        "kv_diameter": Field("str", "current", "diameter in eq. (13)", choices=("current", "initial")),
+        "latch": Field("bool", True, "ignition latches once reached",
+                       note="paper: silent; diffsph: latched (a burning particle does not go out when the gas cools)"),
+        "theta_factor": Field("str", "one", "reading of theta_j in eq. (9)", choices=("one", "volume_fraction"),
+                              note="paper: eq. (9) prints 3 theta_j rho^_j / tau_b; diffsph: theta_j = 1 (the literal "
+                                   "1e-3 makes the O&H burn time ~240 ms, not the paper's few ms)"),
+        "kv_diameter": Field("str", "current", "diameter in eq. (13)", choices=("current", "initial"),
+                             note="paper: d in eq. (13), unspecified; diffsph: the current diameter (d^2-law)"),
         "oh_temperature": Field("str", "T5", "temperature in eq. (14): 'T5' (the scene's ideal reflected-shock "
                                 "T_5, exact.shocktube), 'fixed' (burn.oh_T_fixed) or 'gas_local' (the gas at the parcel)",
                                 choices=OH_TEMPERATURES,
@@ -152,7 +170,8 @@ SCHEMA: dict[str, dict[str, Field]] = {
                                note="paper: eqs. (5), (7) relax the burning particle's e and v towards the gas's; "
                                     "diffsph: the conservative merge (the printed form loses energy; measured in "
                                     "docs/physics.md §10)"),
-        "heat_release": Field("float", 0.0, "heat of combustion released to the gas [J/kg]", nonneg),
+        "heat_release": Field("float", 0.0, "heat of combustion released to the gas [J/kg]", nonneg,
+                              note="paper: no heat-release term in its equations; diffsph: 0"),
         "t_ign_observed": Field("float", 0.0, "observed ignition time after the shock's reflection at the end wall [s] "
                                 "(0 = none); inert runs then report max_Td at that time (summary ignition_estimate)",
                                 nonneg),
