@@ -84,3 +84,33 @@ def test_constant_law_is_c_d_times_T():
     assert np.allclose(laws.enthalpy(T), 900.0 * T, rtol=0, atol=0)
     assert np.allclose(laws.temperature(900.0 * T), T, rtol=1e-15)
     assert float(laws.add_heat(jnp.asarray(300.0), 9000.0)) == 310.0
+
+
+def test_gradient_through_a_run_that_melts_the_particles_matches_finite_differences():
+    """d(final mean T_d)/d(initial T_d) through a whole run (integrator.simulate, forward and reverse mode)
+    in which 5 um parcels at 925 K heat in 1100 K gas into the melting plateau, where they end half molten:
+    finite, and equal to central differences."""
+    from diffsph.core import integrator
+    from diffsph.scenes import build
+    from diffsph.scenes.load import load_scene
+
+    su = build(load_scene("burn_box", ['burn.model="none"', "cloud.diameter=5e-6", "cloud.T0=925.0", "cloud.u0=0.0",
+                                       "run.t_end=1.5e-4", "run.n_snapshots=1", "run.records_per_snapshot=2"]))
+    d0 = su.state.dust
+
+    def final_T(shift):
+        s = su.state._replace(dust=d0._replace(T=d0.T + shift))
+        return jnp.mean(integrator.simulate(s, su.params, su.model)[0].dust.T)
+
+    f = jax.jit(final_T)
+    T_end = float(f(0.0))
+    final = integrator.simulate(su.state, su.params, su.model)[0]
+    Td = np.asarray(final.dust.T)
+    assert np.all(np.abs(Td - th.T_MELT) < 1.0) and int(final.err.code) == 0  # every parcel is melting
+    h = 0.005  # central-difference truncation ~ h^2 f'''/6: 0.05 K gives 9e-4 on the 2 K plateau
+    fd = (float(f(h)) - float(f(-h))) / (2 * h)
+    jvp = float(jax.jvp(final_T, (0.0,), (1.0,))[1])
+    g = float(jax.grad(final_T)(0.0))
+    assert np.isfinite(jvp) and np.isfinite(g) and 0.0 < fd < 1.0
+    assert abs(jvp - fd) < 1e-4 * abs(fd) and abs(g - jvp) < 1e-10 * abs(jvp)
+    assert abs(T_end - float(np.mean(Td))) < 1e-12 * T_end
