@@ -73,7 +73,7 @@ def cmd_run(args) -> int:
     dest = check_out(args.out) if args.out else None
     progress = not args.json and not args.no_progress and sys.stderr.isatty()
     try:
-        res = run(cfg, progress=progress, check=True)
+        res = run(cfg, progress=progress, check=True, log_steps=bool(args.cost and cfg["cloud"]["enabled"]))
     except SimulationError as e:
         err(f"diffsph: error: {one_line(e)}")
         return EXIT_SIMULATION

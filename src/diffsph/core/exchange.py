@@ -100,14 +100,14 @@ def burn_rate(d: Dust, ga, cg: CloudGeom, Re, params, model):
     return k, g_new
 
 
-def _parcel_exchange(gh: Gas, dh: Dust, d: Dust, g: Gas, cg: CloudGeom, rho, p, F, params, model):
+def _parcel_exchange(gh: Gas, dh: Dust, d: Dust, g: Gas, cg: CloudGeom, rho, p, F, params, model, dt):
     """The per-parcel part of :func:`exchange_step`: ``(Idot, Qdot, a_d, Sc, burn)``.
 
     Idot [kg m/s^2] and Qdot [W] are the momentum and heat each parcel receives over the step (as
     rates: the analytic relaxation over dt, eqs. in the module docstring), a_d the non-drag parcel
     acceleration (collisions), Sc the collision work shares (or None) and burn ``(k, g_new)`` (or None).
     """
-    dm, gm, dt = model.dust, model.gas, model.dt
+    dm, gm = model.dust, model.gas
     ga = gas_at(cg, rho, gh.v, gh.u, p, 1.0 - cg.theta_d_gas, model)
     r_s, r_T, Re, dia = relaxation_rates(dh, ga, cg, model)
     eps = cg.rho_hat_d / ga.rho_hat
@@ -141,11 +141,13 @@ def _parcel_exchange(gh: Gas, dh: Dust, d: Dust, g: Gas, cg: CloudGeom, rho, p, 
     return Idot, Qdot, a_d, Sc, burn
 
 
-def exchange_step(state, gh: Gas, dh: Dust, geom, cg: CloudGeom, r, params, model):
+def exchange_step(state, gh: Gas, dh: Dust, geom, cg: CloudGeom, r, params, model, dt=None):
     """The two-phase part of :func:`diffsph.core.integrator.step` (see the module docstring): the new gas
-    and cloud states, predictor memory and error flags of one step from the mid-point state ``gh``,
-    ``dh``, its cloud geometry ``cg`` and the gas pair rates ``r``."""
-    dm, gm, dt = model.dust, model.gas, model.dt
+    and cloud states, predictor memory and error flags of one step of ``dt`` (default ``model.dt``; a
+    traced scalar in adaptive runs) from the mid-point state ``gh``, ``dh``, its cloud geometry ``cg`` and
+    the gas pair rates ``r``."""
+    dm, gm = model.dust, model.gas
+    dt = model.dt if dt is None else dt
     g, d = state.gas, state.dust
     bc, x0, x1 = model.bc, model.x_min, model.x_max
     # everything on the parcels (interpolated gas state, relaxation and burn rates, the momentum and
@@ -153,7 +155,7 @@ def exchange_step(state, gh: Gas, dh: Dust, geom, cg: CloudGeom, r, params, mode
     # the parcel updates: computed once, behind a fusion boundary (diffsph.core.materialise; in the JVP of a
     # coupled step XLA:CPU otherwise re-derived it inside several consumers)
     Idot, Qdot, a_d, Sc, burn = materialised(
-        lambda a: _parcel_exchange(*a, model), (gh, dh, d, g, cg, r.rho, r.p, r.F, params), state.t)
+        lambda a: _parcel_exchange(*a, model, dt), (gh, dh, d, g, cg, r.rho, r.p, r.F, params), state.t)
     scatter = lambda q: jnp.zeros_like(g.x).at[cg.idx].add(cg.w * q[:, None])
     # velocities
     ag = r.F / g.m - scatter(Idot) / g.m
@@ -187,8 +189,7 @@ def exchange_step(state, gh: Gas, dh: Dust, geom, cg: CloudGeom, r, params, mode
         vd_c, q_c, xd_new, pack_ok = dm.laws.pack(d.x, d.v, vd_new, d.m, dm.rho_mat, dt, walls)
         T_new = T_new + safe_div(q_c, d.m * dm.c_d)
         # the predictor memory sees the constrained rates (dt = 0, the start-up evaluation: no change)
-        if dt > 0:
-            new_mem_rates = new_mem_rates[:2] + (ad + (vd_c - vd_new) / dt, new_mem_rates[3])
+        new_mem_rates = new_mem_rates[:2] + (ad + safe_div(vd_c - vd_new, dt), new_mem_rates[3])
         vd_new = vd_c
     # elastic reflection of cloud particles at walls; periodic: wrap into [x_min, x_max)
     if bc == "periodic":

@@ -1,6 +1,6 @@
 """Static structure of a run (hashable; passed to ``jax.jit`` as a static argument).
 
-Everything here is *structure*: counts, stencil width, which physics is on, fixed time step,
+Everything here is *structure*: counts, stencil width, which physics is on, the time-step rule,
 physical constants that are not fitted. Differentiable quantities (burn parameters) live in a
 separate pytree passed to :func:`diffsph.core.integrator.simulate`.
 
@@ -91,12 +91,25 @@ class DustModel:
 
 @dataclass(frozen=True)
 class Model:
+    """The static structure of a run.
+
+    Time grid: records every ``dt * n_sub`` [s], ``n_rec`` records per snapshot, ``n_snap`` snapshots, so
+    ``t_end = dt * n_sub * n_rec * n_snap``. ``dt_mode`` says how the steps are chosen
+    (:mod:`diffsph.core.integrator`):
+
+    - ``"fixed"``: ``n_sub`` steps of ``dt`` per record (the reference; reverse-mode differentiable);
+    - ``"adaptive"``: each step from the flow, dt = min(dt_aim * cfl / rate, dt) with ``rate`` the largest
+      signal rate of the previous step (``Memory.rate``), redone with a smaller step if its measured Courant
+      number passes ``cfl``; records are interpolated linearly in time between the two steps around each
+      record time, the run lands on ``t_end`` exactly. ``dt`` is then the largest step allowed.
+    """
+
     gas: GasModel
     bc: str  # wall | periodic
     x_min: float
     x_max: float
-    dt: float
-    n_sub: int  # steps per record
+    dt: float  # fixed: the step [s]; adaptive: the largest step [s]
+    n_sub: int  # fixed: steps per record; adaptive: record interval / dt
     n_rec: int  # records per snapshot
     n_snap: int  # snapshots
     cfl_limit: float
@@ -106,9 +119,18 @@ class Model:
     remat: str = "step"
     contact_index: int = -1  # last driver particle: its right face is the contact surface
     parcel_records: bool = False  # record every parcel's x, T (and burn rate) at every record
+    dt_mode: str = "fixed"  # fixed | adaptive
+    cfl: float = 0.0  # adaptive: no accepted step has a measured Courant number above it
+    dt_aim: float = 0.95  # adaptive: the step aims at dt_aim * cfl from the last step's signal rate
+
+    @property
+    def t_rec(self) -> float:
+        """Record interval [s]."""
+        return self.dt * self.n_sub
 
     @property
     def n_steps(self) -> int:
+        """Steps of a fixed-step run (adaptive: the fewest a run can take)."""
         return self.n_sub * self.n_rec * self.n_snap
 
     @property

@@ -38,13 +38,17 @@ class Memory(NamedTuple):
     ad: Optional[jnp.ndarray]  # particle acceleration
     dTd: Optional[jnp.ndarray]  # particle dT/dt
     vf: Optional[jnp.ndarray] = None  # gsph: velocity of each particle's right cell face
+    # the largest signal rate of the last step's mid-point, max_a v_sig,a / (spacing) [1/s] (a scalar of the
+    # gas dtype): the measured Courant number of a step is dt * rate; the adaptive step is chosen from it
+    rate: Optional[jnp.ndarray] = None
 
 
 class Err(NamedTuple):
     """First failure seen inside the jitted run (errors travel as values).
 
     code: bit flags (see ``ERROR_CODES``), 0 = healthy; step/t/index: where it first happened.
-    cfl_max: the largest measured Courant number over the run.
+    cfl_max, cfl_min: the largest and smallest measured Courant number of the steps of the run (dt times
+    the largest signal rate at the step's mid-point; cfl_min is +inf before the first step).
     """
 
     code: jnp.ndarray
@@ -52,6 +56,7 @@ class Err(NamedTuple):
     t: jnp.ndarray
     index: jnp.ndarray
     cfl_max: jnp.ndarray
+    cfl_min: jnp.ndarray
 
 
 ERROR_CODES = {
@@ -87,6 +92,7 @@ def no_error(dtype) -> Err:
         t=jnp.zeros((), dtype),
         index=jnp.full((), -1, jnp.int32),
         cfl_max=jnp.zeros((), dtype),
+        cfl_min=jnp.full((), jnp.inf, dtype),
     )
 
 
@@ -99,4 +105,5 @@ def record_error(err: Err, bad_flags, step, t, index, cfl) -> Err:
         t=jnp.where(first, t, err.t),
         index=jnp.where(first, index, err.index),
         cfl_max=jnp.fmax(err.cfl_max, cfl),  # fmax: a NaN Courant number does not hide the last finite one
+        cfl_min=jnp.fmin(err.cfl_min, cfl),
     )

@@ -13,6 +13,7 @@ Layout (every key but the experiments' ``name``/``scene``/``curve`` has a defaul
     history_dt = 5e-6            # [s] record spacing of histories and model curves
     overrides = ["numerics.dx=8e-3"]   # scene overrides for every experiment (the fit's resolution)
     remat = "step"               # reverse-mode memory: none | step | two_level (coupled mode)
+    step_schedule = "held"       # adaptive steps, coupled mode: held (replay the inert run's) | free
     cache = true                 # cache inert histories on disk (see diffsph.fit.history.cache_dir)
 
     [burn]                       # fixed burn settings and fixed parameter values (scene [burn] keys)
@@ -150,6 +151,10 @@ FIT_SCHEMA: dict[str, dict[str, Key]] = {
         "chunk_dt": Key("float", 1e-4, "spacing of stored inert states [s]", _pos),
         "overrides": Key("strs", [], "scene overrides for every experiment"),
         "remat": Key("str", "step", "reverse-mode rematerialisation", choices=("none", "step", "two_level")),
+        "step_schedule": Key("str", "held", "adaptive steps, coupled mode: 'held' replays the inert run's step "
+                             "schedule at every parameter value (a smooth loss; every derivative mode), 'free' "
+                             "chooses the steps afresh from each reactive run (the step count changes with the "
+                             "parameters; values and forward mode only)", choices=("held", "free")),
         "cache": Key("bool", True, "cache inert histories on disk"),
         "description": Key("str", "", "free text"),
     },

@@ -136,6 +136,7 @@ class Experiment:
         self.use_cache = use_cache
         self.history = None
         self.k0 = None
+        self.step_schedule = "held"  # adaptive steps, coupled mode: held | free (fit.step_schedule)
 
     # -- inert history -------------------------------------------------------------------------
     @property
@@ -193,9 +194,9 @@ class Experiment:
                 jnp.asarray(h.m0))
 
     def coupled_data(self):
-        """The stored inert State at the start record."""
+        """The stored inert State at the start record (adaptive steps: with the step schedule from there)."""
         self._need()
-        return self.history.state_at(self.b0)
+        return self.history.window_data(self.b0)
 
     def grid_fn(self, mode: str, remat: str = "step"):
         """``(params: BurnParams, data) -> intensity on the record grid`` for ``mode``."""
@@ -204,7 +205,10 @@ class Experiment:
             dm = self.model.dust
             return frozen_curve_fn(self.settings, dm.d0, dm.rho_mat, self.history.dt_rec, self.observable)
         if mode == "coupled":
-            return coupled_curve_fn(self.model, self.history.n_sub, self.n_rec, self.observable, remat)
+            h = self.history
+            replay = (self.k0, h.window_bound(self.b0, self.n_rec)) if h.adaptive else None
+            return coupled_curve_fn(self.model, h.n_sub, self.n_rec, self.observable, remat, replay,
+                                    hold=self.step_schedule == "held")
         raise ValueError(f"mode must be 'frozen' or 'coupled', got {mode!r}")
 
     def data(self, mode: str):

@@ -1,8 +1,10 @@
 r"""The inert history of an experiment: one inert two-phase run (the burn model switched off), recorded
 per parcel, with stored States and the shock's reflection time; cached on disk.
 
-The run is recorded every ``n_sub`` steps (``history_dt``, default 5 us) with, for every cloud parcel
-(ordered by its identity ``pid``, since the cloud is re-sorted along x each step):
+The run is recorded every ``history_dt`` (default 5 us; ``n_sub`` steps of the fixed step, or -- adaptive
+steps, the default -- interpolated linearly in time between the two steps around each record time,
+:func:`diffsph.core.integrator.sample`) with, for every cloud parcel (ordered by its identity ``pid``,
+since the cloud is re-sorted along x each step):
 
 * ``Td``  particle temperature [K] (drives the ignition switch),
 * ``Tg``  gas temperature interpolated at the parcel [K] (O&H burn time, eq. 14),
@@ -11,7 +13,9 @@ The run is recorded every ``n_sub`` steps (``history_dt``, default 5 us) with, f
 
 The same run also provides, at every chunk boundary (default every 0.1 ms), the full simulator
 :class:`~diffsph.core.state.State`, so ``coupled`` mode starts from a stored inert state just before
-the earliest ignition the T_ign bounds allow, and the reflection time of the incident shock at the end
+the earliest ignition the T_ign bounds allow, the step schedule of an adaptive run (every accepted step,
+``InertHistory.steps``: a coupled evaluation replays it, so the steps do not change with the parameters
+and the loss stays smooth), and the reflection time of the incident shock at the end
 wall (the experiments' time reference, :func:`diffsph.host.measure.reflection_time`). Histories are
 cached on disk (:func:`cache_dir`), keyed by the resolved scene (without its burn section), the history
 settings, the JAX version and a hash of the simulator's source files (:data:`SIMULATOR_PACKAGES`).
@@ -88,6 +92,17 @@ def _history_chunk(state, model, n_sub, n_rec):
     return jax.lax.scan(rec_body, state, None, length=n_rec)
 
 
+@partial(jax.jit, static_argnames=("model", "log"))
+def _adaptive_chunk(state, model, i, log):
+    """One chunk of adaptive steps: ``model.n_rec`` records from chunk boundary ``i``; returns the last state
+    before the next boundary (:func:`diffsph.core.integrator.sample`), the records and the step log."""
+    s0, s1, recs, extra = integrator.sample(state, None, model, lambda s: parcel_record(s, model),
+                                            i * model.n_rec, model.n_rec, log=log)
+    landed = s1.t <= (i + 1.0) * model.n_rec * model.t_rec  # a step that ended exactly on the boundary
+    out = jax.tree.map(lambda a, b: jnp.where(landed, b, a), s0, s1)
+    return out, recs, extra["log"]
+
+
 _start = jax.jit(lambda s, model: integrator.initial_memory(s, None, model), static_argnames=("model",))
 _record0 = jax.jit(parcel_record, static_argnames=("model",))
 
@@ -96,10 +111,12 @@ class InertHistory(NamedTuple):
     """Particle histories of one inert run on a uniform record grid ``t = k * dt_rec``.
 
     t (n,), Td/Tg/Re/theta_d (n, M) ordered by pid, m0 (M,) initial parcel masses, max_Td (n,),
-    p_sensors/T_sensors (n, n_sensors), dt_rec, n_sub (steps per record), chunk (records per
-    stored state), states: a State pytree whose leaves have a leading axis over the stored chunk
-    boundaries (record indices ``0, chunk, 2 chunk, ...``), t_reflection (s, or nan),
-    wall_s (run time; 0 when read from the cache), cached (bool).
+    p_sensors/T_sensors (n, n_sensors), dt_rec, n_sub (steps per record of the fixed step; adaptive:
+    ``dt_rec / model.dt``), chunk (records per stored state), states: a State pytree whose leaves have
+    a leading axis over the stored chunk boundaries (record indices ``0, chunk, 2 chunk, ...``; adaptive:
+    the last state before each boundary time, or on it), t_reflection (s, or nan),
+    wall_s (run time; 0 when read from the cache), cached (bool), steps: the accepted steps of an adaptive
+    run in order (float (n_steps,), step G of the run is ``steps[G]``; None for a fixed step).
     """
 
     t: np.ndarray
@@ -118,6 +135,7 @@ class InertHistory(NamedTuple):
     t_reflection: float
     wall_s: float
     cached: bool
+    steps: Optional[np.ndarray] = None
 
     @property
     def n(self) -> int:
@@ -135,6 +153,32 @@ class InertHistory(NamedTuple):
     @property
     def n_boundaries(self) -> int:
         return int(jax.tree.leaves(self.states)[0].shape[0])
+
+    @property
+    def adaptive(self) -> bool:
+        return self.steps is not None
+
+    def window_data(self, b: int):
+        """What a coupled evaluation from chunk boundary ``b`` takes as data: the stored State, and for an
+        adaptive run the step schedule from there on (``dict(state, dts)``)."""
+        st = self.state_at(b)
+        if not self.adaptive:
+            return st
+        g = int(np.asarray(self.states.step)[b])
+        return dict(state=st, dts=jnp.asarray(self.steps[g:]))
+
+    def window_bound(self, b: int, n_rec: int) -> int:
+        """The most steps a coupled evaluation from boundary ``b`` over ``n_rec + 1`` records takes between
+        two record times (the length of its bounded step scans), from the schedule."""
+        g = int(np.asarray(self.states.step)[b])
+        # the clock as the stepper sums it: t_{G+1} = t_G + dt_G, one float64 addition after the other
+        t = np.add.accumulate(np.concatenate([[float(np.asarray(self.states.t)[b])], self.steps[g:].astype(float)]))
+        k0 = b * self.chunk
+        tk = (k0 + np.arange(n_rec + 1)) * self.dt_rec
+        first = np.searchsorted(t, tk, side="left")  # steps done when s.t >= t_k first holds
+        if first[-1] >= t.size:
+            raise ValueError("the step schedule ends before the window")
+        return int(max(1, np.max(np.diff(np.concatenate([[0], first])))))
 
     def first_time_above(self, T: float) -> float:
         """First record time at which the hottest parcel exceeds ``T`` (inf if never)."""
@@ -183,7 +227,7 @@ def cache_dir() -> Optional[Path]:
 def _cache_key(cfg, n_sub, chunk, t_end) -> str:
     scene = {k: v for k, v in cfg.items() if k not in ("burn", "run", "scene")}
     payload = dict(scene=scene, n_sub=int(n_sub), chunk=int(chunk), t_end=float(t_end), jax=jax.__version__,
-                   x64=bool(jax.config.jax_enable_x64), src=_source_hash(), v=1)
+                   x64=bool(jax.config.jax_enable_x64), src=_source_hash(), v=2)
     return hashlib.sha256(json.dumps(payload, sort_keys=True, default=str).encode()).hexdigest()[:24]
 
 
@@ -211,6 +255,8 @@ def run_inert_history(setup, cfg, *, t_end: Optional[float] = None, history_dt: 
     n_sub = max(1, int(round(history_dt / dt)))
     dt_rec = n_sub * dt
     chunk = max(1, int(round(chunk_dt / dt_rec)))
+    adaptive = model.dt_mode == "adaptive"
+    hmodel = dataclasses.replace(model, n_sub=n_sub, n_rec=chunk, n_snap=1)
     if t_end is None and after_reflection is None:
         raise ValueError("give t_end or after_reflection")
     limit = float(t_end) if t_end is not None else 4.0 * float(cfg["run"]["t_end"])
@@ -236,8 +282,19 @@ def run_inert_history(setup, cfg, *, t_end: Optional[float] = None, history_dt: 
                           "use time_reference = \"membrane\"")
     p_rise = 1.2 * cfg["right"]["p"]
     t_rise = math.nan
+    logs, log_len = [], 512
     while True:
-        state, r = _history_chunk(state, model, n_sub, chunk)
+        if adaptive:
+            while True:  # a step log too short for the chunk: run it again with a longer one
+                new, r, lg = _adaptive_chunk(state, hmodel, float(len(states) - 1), log_len)
+                if not bool(lg.full):
+                    break
+                log_len *= 2
+            g0 = int(state.step)
+            logs.append((g0, np.asarray(lg.dt)[: int(lg.n)]))
+            state = new
+        else:
+            state, r = _history_chunk(state, model, n_sub, chunk)
         r = jax.device_get(r)
         recs.append(r)
         code = int(state.err.code)
@@ -269,13 +326,20 @@ def run_inert_history(setup, cfg, *, t_end: Optional[float] = None, history_dt: 
     if math.isnan(t_ref):
         t_ref = reflection_time(rec["t"], rec["p_sensors"], model, cfg)
     stacked = jax.tree.map(lambda *a: np.stack(a), *states)
+    steps = None
+    if adaptive:
+        # the chunks overlap by the crossing step each takes past its end (the next one takes it again)
+        n_all = max(g + len(d) for g, d in logs)
+        steps = np.zeros(n_all, np.asarray(logs[0][1]).dtype)
+        for g, d in logs:
+            steps[g:g + len(d)] = d
     hist = InertHistory(
         t=np.asarray(rec["t"], float), Td=rec["Td"], Tg=rec["Tg"], Re=rec["Re"], theta_d=rec["theta_d"],
         m0=np.zeros(0) if setup.state.dust is None else np.asarray(
             jnp.zeros_like(setup.state.dust.m0).at[setup.state.dust.pid].set(setup.state.dust.m0)),
         max_Td=rec["max_Td"], p_sensors=rec["p_sensors"], T_sensors=rec["T_sensors"], dt_rec=dt_rec,
         n_sub=n_sub, chunk=chunk, states=stacked, t_reflection=float(t_ref),
-        wall_s=time.perf_counter() - t0, cached=False)
+        wall_s=time.perf_counter() - t0, cached=False, steps=steps)
     if path is not None:
         try:
             _save(path, hist)
@@ -290,6 +354,8 @@ def _save(path: Path, h: InertHistory) -> None:
                                                      "p_sensors", "T_sensors")}
     arrays.update({f"state_{i}": np.asarray(a) for i, a in enumerate(leaves)})
     arrays["meta"] = np.asarray([h.dt_rec, h.n_sub, h.chunk, h.t_reflection, len(leaves)], float)
+    if h.steps is not None:
+        arrays["steps"] = np.asarray(h.steps)
     _save_npz(path, arrays)
 
 
@@ -301,5 +367,6 @@ def _load(path: Path, treedef, dt_rec, n_sub, chunk) -> InertHistory:
             raise ValueError("cache entry does not match")
         states = jax.tree.unflatten(treedef, [d[f"state_{i}"] for i in range(n_leaves)])
         f = {k: d[k] for k in ("t", "Td", "Tg", "Re", "theta_d", "m0", "max_Td", "p_sensors", "T_sensors")}
+        steps = d["steps"] if "steps" in d else None
     return InertHistory(**f, dt_rec=float(meta[0]), n_sub=int(meta[1]), chunk=int(meta[2]), states=states,
-                        t_reflection=float(meta[3]), wall_s=0.0, cached=True)
+                        t_reflection=float(meta[3]), wall_s=0.0, cached=True, steps=steps)

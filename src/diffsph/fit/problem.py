@@ -39,6 +39,8 @@ class Problem:
                        observable=f["observable"], chunk_dt=f["chunk_dt"], use_cache=f["cache"],
                        curve=None if curves is None else curves[k])
             for k, spec in enumerate(fc.experiments)]
+        for e in self.experiments:
+            e.step_schedule = f["step_schedule"]
         self.fit_baseline = bool(f["fit_baseline"])
         self.sigma_known = all(e.curve.sigma is not None for e in self.experiments)
         self.n_linear = len(self.experiments) * (2 if self.fit_baseline else 1)

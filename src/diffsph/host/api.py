@@ -6,6 +6,7 @@ from __future__ import annotations
 import sys
 import time
 from dataclasses import dataclass
+from typing import Optional
 
 import jax
 import numpy as np
@@ -31,6 +32,7 @@ class RunResult:
     wall_s: float
     compile_s: float
     summary: dict
+    steps: Optional[np.ndarray] = None  # adaptive runs with log_steps (or a replay): every accepted step [s]
 
 
 def _progress(i, n, t, stream):
@@ -44,9 +46,19 @@ def _progress(i, n, t, stream):
         stream.write("\n")
 
 
-def run(cfg: dict, progress: bool = False, check: bool = True) -> RunResult:
+def run(cfg: dict, progress: bool = False, check: bool = True, log_steps: bool = False,
+        steps: Optional[np.ndarray] = None) -> RunResult:
+    """Build and run the scene ``cfg``; ``check``: raise :class:`SimulationError` if the run went bad.
+
+    Adaptive steps only: ``log_steps`` records every accepted step (``RunResult.steps``); ``steps`` replays
+    such a record (the same steps, e.g. for the gas-only run of :func:`diffsph.host.cost.cost_of_particle_phase`)."""
     setup = build(cfg)
     model = setup.model
+    adaptive = model.dt_mode == "adaptive"
+    if steps is not None and not adaptive:
+        raise ValueError("run: a step record can only be replayed with numerics.dt_mode = 'adaptive'")
+    dts = None if steps is None else jax.numpy.asarray(steps)
+    logs, log_len = [], 1024
     stream = sys.stderr if (progress and sys.stderr.isatty()) else None
     t0 = time.perf_counter()
     state, rec0 = integrator.start(setup.state, setup.params, model)
@@ -56,7 +68,19 @@ def run(cfg: dict, progress: bool = False, check: bool = True) -> RunResult:
     t_compile = None
     for i in range(model.n_snap):
         ts = time.perf_counter()
-        state, (r, s) = integrator.advance(state, setup.params, model)
+        land = i == model.n_snap - 1
+        if dts is not None:
+            state, (r, s) = integrator.advance_replay(state, setup.params, model, land, i, dts)
+        elif adaptive and log_steps:
+            while True:  # a log too short for the interval: the interval again with a longer one
+                new, (r, s), extra = integrator.advance_logged(state, setup.params, model, land, i, log_len)
+                if not bool(extra["log"].full):
+                    break
+                log_len *= 2
+            logs.append((int(state.step), np.asarray(extra["log"].dt)[: int(extra["log"].n)]))
+            state = new
+        else:
+            state, (r, s) = integrator.advance(state, setup.params, model, land, i)
         jax.block_until_ready(state)
         if t_compile is None:
             t_compile = time.perf_counter() - ts  # first call: compile + one interval
@@ -74,7 +98,12 @@ def run(cfg: dict, progress: bool = False, check: bool = True) -> RunResult:
         compile_s = max(0.0, t_compile - per)
     else:
         compile_s = float("nan")
-    res = RunResult(cfg, setup, state, records, snapshots, wall, compile_s, {})
+    if logs:  # the intervals overlap by the crossing step each takes past its end (the next takes it again)
+        steps = np.zeros(int(state.step), logs[0][1].dtype)
+        for g, d in logs:
+            n = min(len(d), steps.size - g)
+            steps[g:g + n] = d[:n]
+    res = RunResult(cfg, setup, state, records, snapshots, wall, compile_s, {}, steps)
     res.summary = summarise(res)
     if check and not res.summary["finite"]:
         raise SimulationError(res.summary["error"])
@@ -99,13 +128,17 @@ def summarise(res: RunResult) -> dict:
         cloud_particles=setup.meta["cloud_particles"],
         stencil=setup.meta["stencil"],
         steps=int(res.final.step),
-        dt_s=setup.model.dt,
+        # fixed: the step; adaptive: the mean step
+        dt_s=setup.model.dt if setup.model.dt_mode == "fixed" else float(res.final.t) / max(1, int(res.final.step)),
+        dt_mode=setup.model.dt_mode,
+        cfl=cfg["numerics"]["cfl"],
         wall_s=res.wall_s,
         compile_s=res.compile_s,
         t_end_s=float(res.final.t),
         finite=int(err.code) == 0,
         error=error_text(err, cfg, res.final),
         cfl_max=float(err.cfl_max),
+        cfl_min=float(err.cfl_min),
         mass_rel_error=abs(float(rec["mass"][-1]) - m0) / abs(m0),
         energy_rel_error=abs(float(rec["energy"][-1]) - e0) / abs(e0),
         dtype=cfg["numerics"]["dtype"],

@@ -13,17 +13,22 @@ __all__ = ["cost_of_particle_phase"]
 
 def cost_of_particle_phase(cfg, result=None) -> dict:
     """What the particle phase costs: the two-phase run (``result``, or run here) beside a gas-only run
-    of the same config with ``cloud.enabled = false`` (same lattice, same time step, same steps).
+    of the same config with ``cloud.enabled = false`` (same lattice, same steps: with adaptive steps the gas
+    run replays the two-phase run's, so a ``result`` run without ``log_steps`` is run again with it).
 
     Returns wall and compile seconds, steps and microseconds per step (wall minus compile, over the
     steps) of both runs and their ratio. Opt-in (it costs a second run): ``diffsph run --cost``."""
     if not cfg["cloud"]["enabled"]:
         raise ValueError("cost_of_particle_phase: the config has no cloud (cloud.enabled = false)")
+    adaptive = cfg["numerics"]["dt_mode"] == "adaptive" and cfg["numerics"]["vmax"] == 0
+    if adaptive and (result is None or result.steps is None):
+        result = run(cfg, check=False, log_steps=True)
     two = result if result is not None else run(cfg, check=False)
     gas_cfg = copy.deepcopy(cfg)
     gas_cfg["cloud"]["enabled"] = False
     gas_cfg["burn"]["model"] = "none"
-    one = run(gas_cfg, check=False)
+    # adaptive steps: the gas alone replays the two-phase run's steps (same steps, same dt)
+    one = run(gas_cfg, check=False, steps=two.steps if adaptive else None)
 
     def entry(r):
         s = r.summary

@@ -117,8 +117,8 @@ def pack(x, v_old, v_new, m, rho_mat, theta_p, dt, x_min, x_max):
     """Apply the packing constraint (module docstring).
 
     Args: x (M,) sorted positions at t^n; v_old, v_new (M,) velocities at t^n and after the explicit
-    step; m (M,) masses [kg/m^2]; rho_mat [kg/m^3]; theta_p packing fraction; dt [s] (static float,
-    ``model.dt``: > 0, or 0 for the start-up evaluation, where no velocity changes); walls x_min, x_max [m] (None: no wall that side).
+    step; m (M,) masses [kg/m^2]; rho_mat [kg/m^3]; theta_p packing fraction; dt [s] (a static float
+    or a traced scalar: > 0, or 0 for the start-up evaluation, where no velocity changes); walls x_min, x_max [m] (None: no wall that side).
 
     Returns (v (M,) constrained velocities, q (M,) heat added to each parcel [J/m^2] (the kinetic
     energy lost, shared in proportion to mass within each block; walls take the momentum of what
@@ -136,9 +136,10 @@ def pack(x, v_old, v_new, m, rho_mat, theta_p, dt, x_min, x_max):
     exists = real[:-1] & real[1:]
     # velocities: v_{j+1} - v_j >= c' = min(c, 0)
     gap = xg[1:] - xg[:-1]
-    c = 2.0 * (s - gap) / (dt if dt > 0 else 1.0) - (vo[1:] - vo[:-1])
+    moving = dt > 0  # a Python bool for a static dt, a traced one in adaptive runs
+    c = 2.0 * (s - gap) / jnp.where(moving, dt, 1.0) - (vo[1:] - vo[:-1])
     vmax = jnp.max(jnp.abs(v0)) + jnp.max(jnp.abs(vo))
-    cut = ~exists | (c < -2.5 * vmax) | (not dt > 0)
+    cut = ~exists | (c < -2.5 * vmax) | jnp.logical_not(moving)
     cc = jnp.where(cut, 0.0, jnp.minimum(c, 0.0))
     C = jnp.concatenate([jnp.zeros(1, x.dtype), jnp.cumsum(cc)])
     f, joined = isotonic(v0 - C, mg, pinned, cut)

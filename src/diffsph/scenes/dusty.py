@@ -48,7 +48,7 @@ from ..exact.mixture import relaxed_shock_from_piston
 from ..exact.riemann import star_state
 from . import lattice
 from .cloud import dust_model
-from .setup import Setup, assemble, gas_model, gas_state, time_grid
+from .setup import Setup, assemble, gas_model, gas_state, step_rule, time_grid
 
 KINDS = ("dustywave", "dustyshock")
 
@@ -107,7 +107,7 @@ def _model(cfg, x, xf, dt_max, bc):
     return Model(gas=gm, bc=bc, x_min=d["x_min"], x_max=d["x_max"], dt=dt, n_sub=n_sub, n_rec=n_rec,
                  n_snap=n_snap, cfl_limit=n["cfl_limit"], sensors=tuple(cfg["sensors"]["positions"]),
                  dust=dust_model(cfg, _window(cfg, x, xf)), burn=None, remat=n["checkpoint"], contact_index=-1,
-                 parcel_records=cfg["run"]["parcel_records"])
+                 parcel_records=cfg["run"]["parcel_records"], **step_rule(cfg))
 
 
 def _finish(cfg, model, x, xf, rho, vel, u, xd, vd, md, Td, **meta):

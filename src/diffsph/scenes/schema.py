@@ -153,9 +153,19 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "kernel": Field("str", "cubic", "SPH kernel", choices=("cubic", "quintic")),
         "eta": Field("float", 1.2, "h = eta * local particle spacing", pos),
         "stencil": Field("int", 0, "neighbours per side K (0 = automatic from kernel support)", nonneg),
-        "cfl": Field("float", 0.3, "Courant number of the fixed time step", pos),
-        "cfl_limit": Field("float", 0.5, "run is flagged if the measured Courant number exceeds this", pos),
-        "vmax": Field("float", 0.0, "signal speed bound used for dt [m/s] (0 = estimate)", nonneg),
+        "dt_mode": Field("str", "adaptive", "time step: 'adaptive' (from the flow every step: the measured Courant "
+                         "number held at cfl) or 'fixed' (one step for the whole run from an a-priori signal-speed "
+                         "bound: the reference, and the path for reverse-mode derivatives)", choices=("adaptive", "fixed")),
+        "cfl": Field("float", 0.5, "Courant number: adaptive: no step is accepted above it (steps aim at dt_aim x cfl); "
+                     "fixed: the a-priori bound's (tube scenes need 0.2 there: the reflected shock meeting the contact "
+                     "makes states the bound misses)", pos),
+        "dt_aim": Field("float", 0.95, "adaptive: the step aims at dt_aim x cfl from the last step's signal rate, so that "
+                        "the rate's growth over one step rarely forces a redo (measured on exp6: 99.9 % of steps grow "
+                        "it by less than 2 %)", lambda v: None if 0 < v <= 1 else "must be in (0, 1]"),
+        "dt_max": Field("float", 0.0, "adaptive: the largest step [s] (0 = the record interval)", nonneg),
+        "cfl_limit": Field("float", 0.75, "run is flagged if the measured Courant number exceeds this (the adaptive step keeps it at cfl)", pos),
+        "vmax": Field("float", 0.0, "signal speed bound for a fixed step [m/s] (0 = estimate); a bound given here makes "
+                      "the step fixed (dt_mode = 'fixed')", nonneg),
         "alpha": Field("float", 1.0, "artificial viscosity alpha", nonneg),
         "beta": Field("float", 2.0, "signal-velocity beta", nonneg),
         "alpha_u": Field("float", 1.0, "artificial conduction alpha_u", nonneg),

@@ -44,11 +44,33 @@ def gas_model(cfg, x, bc) -> GasModel:
                     n["alpha_u"], n["av_switch"], n["scheme"], n["second_order"])
 
 
+def dt_mode(cfg) -> str:
+    """``numerics.dt_mode``, except that a signal-speed bound ``numerics.vmax`` > 0 asks for a fixed step."""
+    n = cfg["numerics"]
+    return "fixed" if n["vmax"] > 0 else n["dt_mode"]
+
+
 def time_grid(cfg, dt_max: float):
-    r, _n = cfg["run"], cfg["numerics"]
+    """(dt, n_sub, n_rec, n_snap) of the run (``diffsph.core.model.Model``).
+
+    fixed: the largest step below ``dt_max`` (the a-priori bound) that fits a whole number ``n_sub`` of steps
+    in every record interval; adaptive: ``dt`` is the largest step allowed, ``numerics.dt_max`` or the record
+    interval t_rec = t_end / (n_snap n_rec) (0), rounded down to t_rec / n_sub."""
+    r, n = cfg["run"], cfg["numerics"]
     n_snap, n_rec = r["n_snapshots"], r["records_per_snapshot"]
-    n_sub = max(1, math.ceil(r["t_end"] / (dt_max * n_snap * n_rec)))
+    if dt_mode(cfg) == "adaptive":
+        t_rec = r["t_end"] / (n_snap * n_rec)
+        cap = n["dt_max"] or t_rec
+        n_sub = max(1, math.ceil(t_rec / cap * (1.0 - 1e-12)))
+    else:
+        n_sub = max(1, math.ceil(r["t_end"] / (dt_max * n_snap * n_rec)))
     return r["t_end"] / (n_sub * n_rec * n_snap), n_sub, n_rec, n_snap
+
+
+def step_rule(cfg) -> dict:
+    """The :class:`~diffsph.core.model.Model` fields of the time-step rule."""
+    n = cfg["numerics"]
+    return dict(dt_mode=dt_mode(cfg), cfl=n["cfl"], dt_aim=n["dt_aim"])
 
 
 def gas_state(x, xf, rho, vel, u, theta, gm, bc, x_min, x_max, dtype):
@@ -66,7 +88,7 @@ def assemble(cfg, g: Gas, dust, params, model: Model, **meta_extra) -> Setup:
     """The initial State (zero predictor memory, no error) and the Setup's metadata."""
     zeros = jnp.zeros_like(g.x)
     zd = None if dust is None else jnp.zeros_like(dust.x)
-    mem = Memory(zeros, zeros, zd, zd, None if g.xf is None else zeros)
+    mem = Memory(zeros, zeros, zd, zd, None if g.xf is None else zeros, jnp.zeros((), g.x.dtype))
     # the clock is float64 in every precision: summing dt in float32 drifts by 3e-4 over 7e4 steps
     state = State(jnp.zeros((), jnp.float64), jnp.zeros((), jnp.int32), g, dust, mem, no_error(jnp.float64))
     meta = dict(

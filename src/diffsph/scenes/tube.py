@@ -1,9 +1,10 @@
 """Shock tubes and Riemann problems (``scene.kind = "tube" | "riemann"``): the gas lattice, the two
-states, the optional particle cloud (:mod:`.cloud`) and the fixed time step.
+states, the optional particle cloud (:mod:`.cloud`) and the time grid.
 
-The fixed time step is dt = cfl * min_region(h_region / v_sig_region), with each region's spacing
-and signal speed taken from the exact Riemann solution (and, for tubes, the reflected-shock state
-5); the run measures its own Courant number every step and fails if it exceeds ``cfl_limit``.
+The fixed time step (``numerics.dt_mode = "fixed"``) is dt = cfl * min_region(h_region / v_sig_region), with
+each region's spacing and signal speed taken from the exact Riemann solution (and, for tubes, the
+reflected-shock state 5); the run measures its own Courant number every step and fails if it exceeds
+``cfl_limit``. The adaptive step (the default) takes dt from the flow instead (:mod:`diffsph.core.integrator`).
 """
 from __future__ import annotations
 
@@ -16,7 +17,7 @@ from ..exact.riemann import star_state
 from ..exact.shocktube import ideal_shock_tube
 from . import lattice
 from .cloud import init_cloud
-from .setup import Setup, assemble, gas_model, gas_state, time_grid
+from .setup import Setup, assemble, gas_model, gas_state, step_rule, time_grid
 from ..core.model import Model
 
 
@@ -79,7 +80,7 @@ def build_tube(cfg) -> Setup:
     model = Model(gas=gm, bc=bc, x_min=d["x_min"], x_max=d["x_max"], dt=dt, n_sub=n_sub, n_rec=n_rec,
                   n_snap=n_snap, cfl_limit=n["cfl_limit"], sensors=tuple(cfg["sensors"]["positions"]),
                   remat=n["checkpoint"], contact_index=int(np.sum(x < d["x_membrane"])) - 1,
-                  parcel_records=cfg["run"]["parcel_records"])
+                  parcel_records=cfg["run"]["parcel_records"], **step_rule(cfg))
     theta = np.ones_like(x)
     dust, params = None, None
     if cfg["cloud"]["enabled"]:
