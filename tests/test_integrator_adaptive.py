@@ -40,6 +40,7 @@ def test_adaptive_courant_number_stays_in_band_and_run_lands_on_t_end(logged):
     assert s["cfl_min"] >= 0.8 * cfl, s["cfl_min"]
     # the step log is the run's steps: they sum to t_end
     assert res.steps.size == s["steps"]
+    assert [g for g, _ in res.step_log] == sorted(g for g, _ in res.step_log)
     assert abs(float(np.sum(res.steps)) - cfg["run"]["t_end"]) <= 1e-14
 
 
@@ -50,15 +51,15 @@ def test_adaptive_run_conserves_energy_to_round_off(logged):
 
 
 def test_replayed_schedule_is_the_adaptive_run(logged):
-    """The same steps again (``api.run(steps=...)``, bounded scans): every record equals the adaptive
-    run's to round-off, and the step count and final time agree."""
+    """The same steps again (``api.run(steps=step_log)``, bounded scans): every record and snapshot equals
+    the adaptive run's to round-off, and the step count and final time agree."""
     cfg, res = logged
-    rep = api.run(cfg, check=False, steps=res.steps)
+    rep = api.run(cfg, check=False, steps=res.step_log)
     assert int(rep.final.step) == int(res.final.step)
     assert float(rep.final.t) == float(res.final.t)
     # round-off: the same arithmetic compiled in a different program (a bounded scan with a checkpoint
-    # instead of a while_loop with a redo cond) differs in the last bits (measured <= 6e-13 relative after
-    # 400 steps); not shock_x, an argmax whose near-ties such a difference can flip
+    # instead of a while_loop with a redo cond) may differ in the last bits; not shock_x, an argmax whose
+    # near-ties such a difference can flip
     for k in ("mass", "energy", "contact_x"):
         a, b = np.asarray(res.records[k]), np.asarray(rep.records[k])
         np.testing.assert_allclose(b, a, rtol=1e-11, atol=0, err_msg=k)

@@ -35,6 +35,7 @@ from __future__ import annotations
 import math
 import os
 import re
+from pathlib import Path
 from typing import NamedTuple, Optional
 
 import h5py
@@ -400,7 +401,7 @@ def window(curve: Curve, t0: float, t1: float) -> Curve:
     return Curve(curve.t[keep], curve.y[keep], sig, curve.source)
 
 
-def write_curve_csv(path, t, y, sigma=None) -> None:
+def write_curve_csv(path, t, y, sigma=None, comments=()) -> None:
     """Write a curve as CSV (``time_s,intensity[,sigma]``), atomically.
 
     The data are validated exactly as :func:`load_curve` would (errors name the
@@ -408,8 +409,15 @@ def write_curve_csv(path, t, y, sigma=None) -> None:
     temporary file in the target directory with 17 significant digits (exact
     float64 round trip), flushed and fsynced, then moved into place with
     :func:`os.replace`, so a reader never sees a half-written file.
+
+    ``comments``: lines written before the header as ``# <line>`` (provenance;
+    :func:`load_curve` skips them). A line may not contain a line break.
     """
     path = os.fspath(path)
+    comments = [str(c) for c in comments]
+    for c in comments:
+        if "\n" in c or "\r" in c:
+            raise CurveError(f"comment line {c[:40]!r}... contains a line break", path)
     arrs = []
     for name, a in (("time_s", t), ("intensity", y), ("sigma", sigma)):
         if a is None:
@@ -424,11 +432,29 @@ def write_curve_csv(path, t, y, sigma=None) -> None:
         if a is not None and a.shape != t.shape:
             raise CurveError(
                 f"{name} has {a.shape[0]} values but time_s has {t.shape[0]}", path)
-    _validate(t, y, sigma, path, lambda _n, i: i + 2, whole=None)
+    _validate(t, y, sigma, path, lambda _n, i: i + 2 + len(comments), whole=None)
 
     cols = ["time_s", "intensity"] + (["sigma"] if sigma is not None else [])
     data = np.column_stack([a for a in (t, y, sigma) if a is not None])
     with atomic_path(path, ".csv") as tmp, open(tmp, "w", encoding="utf-8", newline="\n") as fh:
+        for c in comments:
+            fh.write(f"# {c}\n" if c else "#\n")
         fh.write(",".join(cols) + "\n")
         for row in data:
             fh.write(",".join(repr(float(v)) for v in row) + "\n")
+
+
+def synthetic_truth(curve_path) -> Optional[dict]:
+    """The true parameters of a SYNTHETIC curve: ``{name: value}`` from the sidecar ``<curve>.json`` that
+    ``fitting/make_synthetic.py`` writes beside it (``"synthetic": true``, ``true_parameters``), or None
+    (no sidecar, not synthetic, unreadable). Measured data have no truth: never invent one."""
+    import json
+
+    p = Path(str(curve_path).split(":/", 1)[0]).with_suffix(".json")
+    try:
+        d = json.loads(p.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    if not isinstance(d, dict) or d.get("synthetic") is not True or not isinstance(d.get("true_parameters"), dict):
+        return None
+    return {str(k): float(v) for k, v in d["true_parameters"].items() if isinstance(v, (int, float))}

@@ -3,7 +3,6 @@ health, and summarise it. The differentiable path for fitting uses
 :func:`diffsph.core.integrator.simulate`."""
 from __future__ import annotations
 
-import sys
 import time
 from dataclasses import dataclass
 from typing import Optional
@@ -12,6 +11,7 @@ import jax
 import numpy as np
 
 from ..base.errors import SimulationError
+from ..base.progress import bar
 from ..core import integrator
 from ..core.diagnostics import snapshot
 from ..core.state import describe_error
@@ -32,34 +32,49 @@ class RunResult:
     wall_s: float
     compile_s: float
     summary: dict
-    steps: Optional[np.ndarray] = None  # adaptive runs with log_steps (or a replay): every accepted step [s]
+    steps: Optional[np.ndarray] = None  # adaptive runs with log_steps: every accepted step of the run [s]
+    # adaptive runs with log_steps: per snapshot interval (first step index, its accepted steps) -- the last
+    # one of an interval is its crossing step, which the next interval takes again from the state before it
+    # (the same step, except before the landing interval, which splits its time into equal steps)
+    step_log: Optional[list] = None
 
 
-def _progress(i, n, t, stream):
-    if stream is None:
-        return
-    w = 30
-    done = int(w * i / n)
-    stream.write(f"\r[{'#' * done}{'.' * (w - done)}] {i}/{n} snapshots  t = {t * 1e3:.3f} ms")
-    stream.flush()
-    if i == n:
-        stream.write("\n")
+def run(cfg: dict, progress: bool | None = False, check: bool = True, setup: Setup | None = None,
+        watch=None, log_steps: bool = False, steps: Optional[np.ndarray] = None) -> RunResult:
+    """Run a validated config: ``setup`` (default ``build(cfg)``; pass it when it was built already,
+    e.g. to print an estimate first), ``progress`` a bar over the steps (:mod:`diffsph.base.progress`:
+    None = when stderr is a terminal, True = always, False = never), ``check`` raise
+    :class:`SimulationError` when the run went bad, ``watch(steps_done, steps_total, elapsed_s)`` called
+    after every snapshot interval (the CLI's late estimate; adaptive steps: ``steps_total`` is the a-priori
+    estimate ``setup.meta["steps_estimate"]``, at least the steps done).
 
-
-def run(cfg: dict, progress: bool = False, check: bool = True, log_steps: bool = False,
-        steps: Optional[np.ndarray] = None) -> RunResult:
-    """Build and run the scene ``cfg``; ``check``: raise :class:`SimulationError` if the run went bad.
-
-    Adaptive steps only: ``log_steps`` records every accepted step (``RunResult.steps``); ``steps`` replays
-    such a record (the same steps, e.g. for the gas-only run of :func:`diffsph.host.cost.cost_of_particle_phase`)."""
-    setup = build(cfg)
+    Adaptive steps only: ``log_steps`` records every accepted step (``RunResult.steps``, ``RunResult.step_log``);
+    ``steps`` replays such a record: ``RunResult.step_log`` replays the run exactly (each interval with its own
+    crossing step), ``RunResult.steps`` (an array) the run's trajectory (the crossing step before the landing
+    interval is the landing one's: that interval's records after its last one differ at the scheme's
+    accuracy; e.g. the gas-only run of :func:`diffsph.host.cost.cost_of_particle_phase`)."""
+    setup = build(cfg) if setup is None else setup
     model = setup.model
     adaptive = model.dt_mode == "adaptive"
     if steps is not None and not adaptive:
         raise ValueError("run: a step record can only be replayed with numerics.dt_mode = 'adaptive'")
+    per_interval = None
+    if isinstance(steps, list):  # a step log: [(first step, steps)] per interval
+        n_all = max(g + len(d) for g, d in steps)
+        merged = np.zeros(n_all, np.asarray(steps[0][1]).dtype)
+        for g, d in steps:
+            merged[g:g + len(d)] = d
+        per_interval = []
+        for g, d in steps:
+            own = merged.copy()
+            own[g:g + len(d)] = d
+            per_interval.append(own)
+        steps = merged
     dts = None if steps is None else jax.numpy.asarray(steps)
     logs, log_len = [], 1024
-    stream = sys.stderr if (progress and sys.stderr.isatty()) else None
+    total = int(setup.meta.get("steps_estimate", model.n_steps)) if dts is None else int(dts.shape[0])
+    pbar = bar(total, desc=cfg["scene"]["name"], unit="step", progress=progress, unit_scale=True)
+    shown = 0
     t0 = time.perf_counter()
     state, rec0 = integrator.start(setup.state, setup.params, model)
     jax.block_until_ready(state)
@@ -70,7 +85,8 @@ def run(cfg: dict, progress: bool = False, check: bool = True, log_steps: bool =
         ts = time.perf_counter()
         land = i == model.n_snap - 1
         if dts is not None:
-            state, (r, s) = integrator.advance_replay(state, setup.params, model, land, i, dts)
+            di = dts if per_interval is None else jax.numpy.asarray(per_interval[min(i, len(per_interval) - 1)])
+            state, (r, s) = integrator.advance_replay(state, setup.params, model, land, i, di)
         elif adaptive and log_steps:
             while True:  # a log too short for the interval: the interval again with a longer one
                 new, (r, s), extra = integrator.advance_logged(state, setup.params, model, land, i, log_len)
@@ -86,9 +102,18 @@ def run(cfg: dict, progress: bool = False, check: bool = True, log_steps: bool =
             t_compile = time.perf_counter() - ts  # first call: compile + one interval
         recs.append(jax.tree.map(np.asarray, r))
         snaps.append(jax.tree.map(lambda a: np.asarray(a)[None], s))
-        _progress(i + 1, model.n_snap, float(state.t), stream)
+        done = int(state.step)
+        if done > total:  # adaptive: more steps than the a-priori estimate
+            total = done
+            pbar.total = total
+        pbar.update(done - shown)
+        shown = done
+        pbar.set_postfix_str(f"t = {float(state.t):.4g} s", refresh=False)
+        if watch is not None:
+            watch(done, total, time.perf_counter() - t0)
         if int(state.err.code) != 0:
             break
+    pbar.close()
     wall = time.perf_counter() - t0
     records = {k: np.concatenate([np.asarray(r[k]) for r in recs]) for k in recs[0]}
     snapshots = {k: np.concatenate([s[k] for s in snaps]) for k in snaps[0]}
@@ -103,7 +128,8 @@ def run(cfg: dict, progress: bool = False, check: bool = True, log_steps: bool =
         for g, d in logs:
             n = min(len(d), steps.size - g)
             steps[g:g + n] = d[:n]
-    res = RunResult(cfg, setup, state, records, snapshots, wall, compile_s, {}, steps)
+    res = RunResult(cfg, setup, state, records, snapshots, wall, compile_s, {}, steps if logs else None,
+                    [(g, d) for g, d in logs] if logs else None)
     res.summary = summarise(res)
     if check and not res.summary["finite"]:
         raise SimulationError(res.summary["error"])

@@ -48,7 +48,7 @@ from ..exact.mixture import relaxed_shock_from_piston
 from ..exact.riemann import star_state
 from . import lattice
 from .cloud import dust_model
-from .setup import Setup, assemble, gas_model, gas_state, step_rule, time_grid
+from .setup import Setup, assemble, gas_model, gas_state, step_rule, steps_estimate, time_grid
 
 KINDS = ("dustywave", "dustyshock")
 
@@ -138,6 +138,9 @@ def _check_common(cfg):
         raise ConfigError(f"{cfg['scene']['kind']}: wave.eps must be > 0 (a dust-to-gas ratio)")
     if cfg["burn"]["model"] != "none":
         raise ConfigError(f"{cfg['scene']['kind']}: burning is not part of the analytic scenes (burn.model = 'none')")
+    if cfg["cloud"]["thermo"] != "constant":
+        raise ConfigError(f"{cfg['scene']['kind']}: the analytic solutions assume a constant particle heat capacity "
+                          "(cloud.thermo = 'constant', cloud.c_d)")
 
 
 # ---------------------------------------------------------------------------------------- dustywave
@@ -180,7 +183,8 @@ def build_dustywave(cfg) -> Setup:
     dx = float(np.min(V))
     dt_max = n["cfl"] * dx / (cs * (1.0 + 4.0 * A)) / (1.0 if n["scheme"] == "gsph" else 1.0 / n["eta"])
     model = _model(cfg, x, xf, dt_max, "periodic")
-    return _finish(cfg, model, x, xf, rho, vel, u, x.copy(), vel.copy(), md, Td, vmax_estimate=cs)
+    return _finish(cfg, model, x, xf, rho, vel, u, x.copy(), vel.copy(), md, Td, vmax_estimate=cs,
+                   steps_estimate=steps_estimate(cfg, dt_max, model))
 
 
 # ---------------------------------------------------------------------------------------- dustyshock
@@ -259,7 +263,8 @@ def build_dustyshock(cfg) -> Setup:
     if n["scheme"] == "av":
         dt_max *= n["eta"]
     model = _model(cfg, x, xf, dt_max, "wall")
-    return _finish(cfg, model, x, xf, rho, vel, u, xd, vd, md, Td, vmax_estimate=P["u_in"] + P["cs"])
+    return _finish(cfg, model, x, xf, rho, vel, u, xd, vd, md, Td, vmax_estimate=P["u_in"] + P["cs"],
+                   steps_estimate=steps_estimate(cfg, dt_max, model))
 
 
 def steady_profile(cfg, x, t):

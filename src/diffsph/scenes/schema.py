@@ -6,13 +6,17 @@ wrong types and out-of-range values are rejected when a config is loaded (:mod:`
 
 The burn parameters' names, defaults and units are those of :class:`diffsph.burn.rates.BurnParams`
 (the one list of them).
+
+``Field.note`` says, for each modelling choice of the paper's table in docs/physics.md (§10), what the
+paper says and why the default is what it is (``diffsph show`` prints it beside the key).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 from typing import Any, Callable
 
-from ..burn.rates import PARAM_UNITS, BurnParams
+from ..burn.rates import MASS_EXCHANGE, OH_TEMPERATURES, PARAM_UNITS, BurnParams
+from ..physics.thermo import THERMO_LAWS
 
 _BURN_DOC = {"K": "K&V burn constant", "c2": "O&H pre-factor", "Ea2": "O&H activation energy",
              "T_ign": "ignition temperature", "Ea1": "kinetic activation energy",
@@ -21,11 +25,16 @@ _BURN_DOC = {"K": "K&V burn constant", "c2": "O&H pre-factor", "Ea2": "O&H activ
 
 @dataclass(frozen=True)
 class Field:
+    """One key: its ``kind`` (:func:`diffsph.base.values.coerce`), ``default``, ``doc`` (meaning and
+    unit in brackets; ``diffsph show`` writes it as the key's TOML comment), ``check``, ``choices``
+    and ``note`` (what the paper says about the key and why the default; shown after the doc)."""
+
     kind: str  # float | int | bool | str | floats | strs | zones
     default: Any
     doc: str
     check: Callable[[Any], str | None] | None = None  # returns an error text or None
     choices: tuple | None = None
+    note: str = ""  # the modelling choice behind the default: what the paper says and why (docs/physics.md §10)
 
 
 def pos(v):
@@ -77,28 +86,60 @@ SCHEMA: dict[str, dict[str, Field]] = {
     },
     "cloud": {
         "enabled": Field("bool", False, "a particle cloud is present"),
-        "x0": Field("float", 5.69, "cloud start [m]"),
+        "x0": Field("float", 5.69, "cloud start [m]",
+                    note="paper: an 80 mm cloud 10-90 mm from the end wall (its placement is ambiguous); diffsph: "
+                         "5.69-5.77 m"),
         "x1": Field("float", 5.77, "cloud end [m]"),
         "theta_d": Field("float", 0.001, "initial particle volume fraction", frac),
         "diameter": Field("float", 40e-6, "particle diameter [m]", pos),
         "rho_material": Field("float", 2700.0, "particle material density [kg/m^3] (aluminium)", pos),
-        "c_d": Field("float", 900.0, "particle specific heat [J/(kg K)] (aluminium)", pos),
-        "T0": Field("float", 0.0, "initial particle temperature [K]; 0 = the local gas temperature", nonneg),
+        "thermo": Field("str", "aluminium", "particle e(T) law: 'aluminium' (NIST-JANAF c_p(T), solid and liquid, "
+                        "latent heat of melting at 933.47 K) or 'constant' (cloud.c_d)", choices=THERMO_LAWS,
+                        note="paper: silent (no heat capacity given); diffsph: aluminium's tabulated c_p(T) and "
+                             "melting, physics (c_p rises 900 -> 1200 J/(kg K) over 300-900 K; the particles reach "
+                             "933 K)"),
+        "c_d": Field("float", 900.0, "particle specific heat for thermo = 'constant' [J/(kg K)]", pos,
+                     note="paper: silent; used only with cloud.thermo = 'constant' (aluminium at 300 K: 899)"),
+        "melt_width": Field("float", 2.0, "thermo = 'aluminium': width of the melting plateau [K] (regularises "
+                            "isothermal melting; 0 < width < 100)",
+                            lambda v: None if 0 < v < 100 else "must be in (0, 100)",
+                            note="paper: silent; pure Al melts isothermally, the width only makes T(e) "
+                                 "differentiable"),
+        "T0": Field("float", 0.0, "initial particle temperature [K]; 0 = the local gas temperature", nonneg,
+                    note="paper: particles 'at rest under ambient conditions'; diffsph: the local gas temperature"),
         "u0": Field("float", 0.0, "initial particle velocity [m/s]"),
     },
     "coupling": {
-        "drag": Field("str", "ingebo", "drag law (physics.drag registry) or 'off'"),
+        "drag": Field("str", "ingebo", "drag law (physics.drag registry) or 'off'",
+                      note="paper: Ingebo [37]; diffsph: 27 Re^-0.84 as published with a Stokes floor below Re = 0.48, "
+                           "no cap (10x below standard-sphere drag at Re ~ 3000)"),
         "drag_constant": Field("float", 0.0, "constant drag coefficient K [kg/(m^3 s)] for drag='constant'", nonneg),
-        "heat": Field("str", "knudsen_katz", "Nusselt law (physics.heat registry) or 'off'"),
-        "viscosity": Field("str", "chapman_enskog", "gas viscosity law (physics.transport registry; Chapman-Enskog = the paper's Chapman & Cowling)"),
-        "prandtl": Field("float", 0.72, "gas Prandtl number", pos),
-        "radiation": Field("bool", True, "radiative exchange, eqs. (2)-(3)"),
-        "emissivity": Field("float", 0.9, "particle emissivity", pos),
-        "collision": Field("bool", False, "particle-particle collision term, eq. (8)"),
-        "collision_law": Field("str", "harris_crighton", "particle-pressure law of eq. (8) (physics.collision registry)"),
+        "heat": Field("str", "knudsen_katz", "Nusselt law (physics.heat registry) or 'off'",
+                      note="paper: 'Knudsen Nusselt number' [38], no formula; diffsph: Nu = 2 + 0.459 Re^0.55 Pr^0.33"),
+        "viscosity": Field("str", "hard_sphere", "gas viscosity law (physics.transport registry): 'hard_sphere' "
+                           "(Chapman & Cowling's rigid-sphere first approximation, mu ~ sqrt(T)), 'chapman_enskog' "
+                           "(Lennard-Jones collision integral), 'sutherland', 'constant'",
+                           note="paper: 'Chapman and Cowling dynamic viscosity' [39]; diffsph: its rigid-sphere closed "
+                                "form (17 % below air at 900 K; 'chapman_enskog' fits air to 1.5 %)"),
+        "prandtl": Field("float", 0.72, "gas Prandtl number (coupling.conductivity = 'prandtl')", pos),
+        "conductivity": Field("str", "eucken", "gas conductivity from the viscosity: 'eucken' (k = mu (c_p + 5R/4), "
+                              "Pr = 0.737) or 'prandtl' (k = c_p mu / coupling.prandtl)", choices=("eucken", "prandtl"),
+                              note="paper: silent; diffsph: Eucken's relation, the conductivity of the same kinetic "
+                                   "theory as the viscosity (with the rigid-sphere mu, 28 % below air at 900 K)"),
+        "radiation": Field("bool", True, "radiative exchange, eqs. (2)-(3)",
+                           note="paper: eqs. (2)-(3), whose units lack the surface per volume; diffsph: 6 theta_d/d "
+                                "eps sigma (T_g^4 - T_d^4)"),
+        "emissivity": Field("float", 0.9, "particle emissivity", pos, note="paper: 0.9 [8]"),
+        "collision": Field("bool", False, "particle-particle collision term, eq. (8)",
+                           note="paper: eq. (8) on, no pressure law; diffsph: off (Harris-Crighton gives ~2e-8 Pa "
+                                "and its stiff core ends exp6_inert when parcels pair at the wall; docs/physics.md §5)"),
+        "collision_law": Field("str", "harris_crighton", "particle-pressure law of eq. (8) (physics.collision registry)",
+                               note="paper: silent; 'slip' makes the paper's collision ~ drag statement hold"),
         "collision_ps": Field("float", 10.0, "collision pressure scale P_s [Pa] (harris_crighton)", nonneg),
         "collision_a": Field("float", 10.0, "collision sound speed a_c [m/s] ('ideal' law)", nonneg),
-        "drag_heating": Field("str", "gas", "where drag dissipation goes", choices=("gas", "split")),
+        "collision_slip": Field("float", 1.0, "C_s of the 'slip' law, P = C_s rho^_d |v_g - v_d|^2 [-]", nonneg),
+        "drag_heating": Field("str", "gas", "where drag dissipation goes", choices=("gas", "split"),
+                              note="paper: silent; diffsph: to the gas (the dissipation happens in its boundary layer)"),
         "packing": Field("bool", False, "hard-contact packing constraint for dense clouds (physics.packing): "
                          "inelastic parcel collisions at the packing fraction, the lost kinetic energy heats the parcels"),
         "packing_fraction": Field("float", 0.55, "packing fraction theta_p at which parcels touch (< theta_cp = 0.6 "
@@ -109,20 +150,38 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "preset": Field("str", "", "Table 3 preset (test3..test7) or '' for the values below"),
         **{name: Field("float", float(getattr(BurnParams(), name)), f"{_BURN_DOC[name]} [{PARAM_UNITS[name]}]", pos)
            for name in BurnParams._fields},
-        "phi": Field("float", 1.0, "oxidiser volume fraction in eq. (13)", pos),
-        "ignition": Field("str", "smooth", "ignition switch", choices=("sharp", "smooth")),
+        "phi": Field("float", 1.0, "oxidiser volume fraction in eq. (13)", pos, note="paper: sum phi = 1"),
+        "ignition": Field("str", "smooth", "ignition switch", choices=("sharp", "smooth"),
+                          note="paper: sharp, T > T_ign (eq. 9); diffsph: a logistic of burn.width, differentiable "
+                               "in T_ign"),
         "width": Field("float", 5.0, "smooth switch width [K]", pos),
-        "latch": Field("bool", True, "ignition latches once reached"),
-        "theta_factor": Field("str", "one", "reading of theta_j in eq. (9)", choices=("one", "volume_fraction")),
-        "kv_diameter": Field("str", "current", "diameter in eq. (13)", choices=("current", "initial")),
-        "oh_temperature": Field("str", "gas_local", "temperature in eq. (14)", choices=("gas_local", "fixed")),
+        "latch": Field("bool", True, "ignition latches once reached",
+                       note="paper: silent; diffsph: latched (a burning particle does not go out when the gas cools)"),
+        "theta_factor": Field("str", "one", "reading of theta_j in eq. (9)", choices=("one", "volume_fraction"),
+                              note="paper: eq. (9) prints 3 theta_j rho^_j / tau_b; diffsph: theta_j = 1 (the literal "
+                                   "1e-3 makes the O&H burn time ~240 ms, not the paper's few ms)"),
+        "kv_diameter": Field("str", "current", "diameter in eq. (13)", choices=("current", "initial"),
+                             note="paper: d in eq. (13), unspecified; diffsph: the current diameter (d^2-law)"),
+        "oh_temperature": Field("str", "T5", "temperature in eq. (14): 'T5' (the scene's ideal reflected-shock "
+                                "T_5, exact.shocktube), 'fixed' (burn.oh_T_fixed) or 'gas_local' (the gas at the parcel)",
+                                choices=OH_TEMPERATURES,
+                                note="paper: eq. (14) prints T_5; diffsph: T_5 of the ideal shock-tube relations "
+                                     "of the scene's Table 2 states"),
         "oh_T_fixed": Field("float", 937.0, "temperature for oh_temperature='fixed' [K]", pos),
-        "heat_release": Field("float", 0.0, "heat of combustion released to the gas [J/kg]", nonneg),
+        "mass_exchange": Field("str", "merge", "particle side of the mass exchange: 'merge' (the burnt mass leaves "
+                               "with the parcel's specific energy and velocity; conservative) or 'printed' (eqs. 5 "
+                               "and 7 as printed; not energy-conserving)", choices=MASS_EXCHANGE,
+                               note="paper: eqs. (5), (7) relax the burning particle's e and v towards the gas's; "
+                                    "diffsph: the conservative merge (the printed form loses energy; measured in "
+                                    "docs/physics.md §10)"),
+        "heat_release": Field("float", 0.0, "heat of combustion released to the gas [J/kg]", nonneg,
+                              note="paper: no heat-release term in its equations; diffsph: 0"),
         "t_ign_observed": Field("float", 0.0, "observed ignition time after the shock's reflection at the end wall [s] "
                                 "(0 = none); inert runs then report max_Td at that time (summary ignition_estimate)",
                                 nonneg),
         "time_reference": Field("str", "reflection", "t = 0 of the burn observables and the intensity export: "
-                                "the incident shock's reflection at the end wall (S8) or membrane rupture",
+                                "the incident shock's reflection at the end wall (S8) or membrane rupture (the fit config's "
+                                "time_reference takes the same two words)",
                                 choices=("reflection", "rupture")),
     },
     "wave": {
@@ -155,13 +214,16 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "stencil": Field("int", 0, "neighbours per side K (0 = automatic from kernel support)", nonneg),
         "dt_mode": Field("str", "adaptive", "time step: 'adaptive' (from the flow every step: the measured Courant "
                          "number held at cfl) or 'fixed' (one step for the whole run from an a-priori signal-speed "
-                         "bound: the reference, and the path for reverse-mode derivatives)", choices=("adaptive", "fixed")),
+                         "bound: the reference, and the path for reverse-mode derivatives)", choices=("adaptive", "fixed"),
+                         note="the paper does not state its time-step rule; adaptive holds every step's measured Courant "
+                              "number in [0.8, 1] x cfl (docs/design.md, benchmarks/adaptive_dt.py), fixed is the "
+                              "earlier rule (one step from the exact-solution states with a 1.5 margin)"),
         "cfl": Field("float", 0.5, "Courant number: adaptive: no step is accepted above it (steps aim at dt_aim x cfl); "
                      "fixed: the a-priori bound's (tube scenes need 0.2 there: the reflected shock meeting the contact "
-                     "makes states the bound misses)", pos),
+                     "makes states the bound misses)", pos,
+                     note="0.5 with the adaptive step: the verification tests hold at it (larger values not swept yet)"),
         "dt_aim": Field("float", 0.95, "adaptive: the step aims at dt_aim x cfl from the last step's signal rate, so that "
-                        "the rate's growth over one step rarely forces a redo (measured on exp6: 99.9 % of steps grow "
-                        "it by less than 2 %)", lambda v: None if 0 < v <= 1 else "must be in (0, 1]"),
+                        "the rate's growth over one step rarely forces a redo", lambda v: None if 0 < v <= 1 else "must be in (0, 1]"),
         "dt_max": Field("float", 0.0, "adaptive: the largest step [s] (0 = the record interval)", nonneg),
         "cfl_limit": Field("float", 0.75, "run is flagged if the measured Courant number exceeds this (the adaptive step keeps it at cfl)", pos),
         "vmax": Field("float", 0.0, "signal speed bound for a fixed step [m/s] (0 = estimate); a bound given here makes "

@@ -44,6 +44,17 @@ def gas_model(cfg, x, bc) -> GasModel:
                     n["alpha_u"], n["av_switch"], n["scheme"], n["second_order"])
 
 
+#: the most steps a run can take: the step counter of ``State`` is an int32
+MAX_STEPS = 2**31 - 1
+#: the most records a run keeps in memory (``run.n_snapshots * run.records_per_snapshot``; each holds the
+#: sensors and diagnostics, and two-phase runs with ``run.parcel_records`` a row per parcel)
+MAX_RECORDS = 10**7
+#: adaptive steps: the a-priori signal-speed bounds carry a safety margin (1.5 in the tubes, 1.2 in the
+#: dusty shock) that the step from the flow does not need; the step estimate divides it out (module
+#: ``diffsph.host.cost``: an estimate, printed before a run; the run counts its real steps)
+APRIORI_MARGIN = 1.5
+
+
 def dt_mode(cfg) -> str:
     """``numerics.dt_mode``, except that a signal-speed bound ``numerics.vmax`` > 0 asks for a fixed step."""
     n = cfg["numerics"]
@@ -55,16 +66,42 @@ def time_grid(cfg, dt_max: float):
 
     fixed: the largest step below ``dt_max`` (the a-priori bound) that fits a whole number ``n_sub`` of steps
     in every record interval; adaptive: ``dt`` is the largest step allowed, ``numerics.dt_max`` or the record
-    interval t_rec = t_end / (n_snap n_rec) (0), rounded down to t_rec / n_sub."""
+    interval t_rec = t_end / (n_snap n_rec) (0), rounded down to t_rec / n_sub. Refuses a grid the run cannot
+    hold (:data:`MAX_STEPS`, :data:`MAX_RECORDS`; adaptive: the a-priori estimate :func:`steps_estimate`)
+    with an error naming ``run.t_end`` / the record counts, before anything is allocated."""
     r, n = cfg["run"], cfg["numerics"]
     n_snap, n_rec = r["n_snapshots"], r["records_per_snapshot"]
+    if n_snap * n_rec > MAX_RECORDS:
+        raise ConfigError(f"run: n_snapshots x records_per_snapshot = {n_snap * n_rec:.3g} records; at most "
+                          f"{MAX_RECORDS:.0e} are kept in memory")
+    if not (math.isfinite(dt_max) and dt_max > 0):
+        raise ConfigError(f"numerics: the stable time step is {dt_max!r} s; check the states, cfl and vmax")
+    steps = r["t_end"] / dt_max
+    if steps > MAX_STEPS:
+        raise ConfigError(f"run.t_end = {r['t_end']:.6g} s needs about {steps:.3g} steps of dt = {dt_max:.3g} s; "
+                          f"a run takes at most {MAX_STEPS} (the int32 step counter)")
     if dt_mode(cfg) == "adaptive":
         t_rec = r["t_end"] / (n_snap * n_rec)
         cap = n["dt_max"] or t_rec
         n_sub = max(1, math.ceil(t_rec / cap * (1.0 - 1e-12)))
     else:
         n_sub = max(1, math.ceil(r["t_end"] / (dt_max * n_snap * n_rec)))
+    if n_sub * n_rec * n_snap > MAX_STEPS:
+        raise ConfigError(f"run: {n_sub * n_rec * n_snap:.3g} steps (t_end and the record counts); a run takes "
+                          f"at most {MAX_STEPS} (the int32 step counter)")
     return r["t_end"] / (n_sub * n_rec * n_snap), n_sub, n_rec, n_snap
+
+
+def steps_estimate(cfg, dt_max: float, model: Model) -> int:
+    """The steps a run is expected to take (``Setup.meta["steps_estimate"]``: the progress bar's total and
+    the cost model's, :func:`diffsph.host.cost.estimate_run`): fixed, ``model.n_steps`` exactly; adaptive,
+    t_end / (dt_max x :data:`APRIORI_MARGIN` x dt_aim) from the a-priori step ``dt_max`` at the same cfl
+    (measured: Sod 450 particles 898 estimated / 525 taken; exp6_inert at dx 8 mm to 4 ms 5052 / 1769 --
+    an estimate from above), at least ``model.n_steps``."""
+    if model.dt_mode != "adaptive":
+        return int(model.n_steps)
+    est = cfg["run"]["t_end"] / (dt_max * APRIORI_MARGIN * model.dt_aim)
+    return int(max(model.n_steps, math.ceil(est)))
 
 
 def step_rule(cfg) -> dict:

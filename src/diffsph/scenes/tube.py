@@ -17,7 +17,7 @@ from ..exact.riemann import star_state
 from ..exact.shocktube import ideal_shock_tube
 from . import lattice
 from .cloud import init_cloud
-from .setup import Setup, assemble, gas_model, gas_state, step_rule, time_grid
+from .setup import Setup, assemble, gas_model, gas_state, step_rule, steps_estimate, time_grid
 from ..core.model import Model
 
 
@@ -86,4 +86,5 @@ def build_tube(cfg) -> Setup:
     if cfg["cloud"]["enabled"]:
         dust, theta, model, params = init_cloud(cfg, x, rho, u, model, dtype)
     g = gas_state(x, xf, rho, vel, u, theta, gm, bc, d["x_min"], d["x_max"], dtype)
-    return assemble(cfg, g, dust, params, model, contact_index=int(np.sum(isleft)) - 1, vmax_estimate=vmax)
+    return assemble(cfg, g, dust, params, model, contact_index=int(np.sum(isleft)) - 1, vmax_estimate=vmax,
+                    steps_estimate=steps_estimate(cfg, dt_max, model))
