@@ -21,6 +21,8 @@ __all__ = ["EXIT_OK", "EXIT_USAGE", "EXIT_SIMULATION", "UsageError", "StdoutErro
 #: a run whose own measured rate says the command will pass it, when the model said it would not (a
 #: slower or busier machine), is announced after its second snapshot interval (:class:`Watch`)
 ESTIMATE_AT_S = 10.0
+#: the late estimate (:class:`Watch`) is printed only when at least this much run time is left [s]
+LATE_AT_S = 1.0
 
 _CLOCK = {"t0": None}
 
@@ -175,7 +177,9 @@ class Watch:
             return
         s1, t1 = self.first
         left = (run_s - t1) / max(steps_done - s1, 1) * (steps_total - steps_done)
-        if not elapsed() + left > ESTIMATE_AT_S:
+        # a command already past ESTIMATE_AT_S (a slow compile on a loaded machine) with little left to run:
+        # nothing worth announcing
+        if not elapsed() + left > ESTIMATE_AT_S or left < LATE_AT_S:
             return
         self.done = True
         cloud = f" + {self.est['cloud_particles']} cloud" if self.est.get("cloud_particles") else ""
