@@ -7,7 +7,7 @@ Parts (``--parts``, all by default):
              (median of ``--repeats`` compile-free runs, :func:`bench_pareto._measure`), density L1, T2 error
              and the contact pressure blip (the peers' definitions, :func:`bench_pareto._star_region`), with
              ``numerics.dt_mode = "fixed"`` at today's main settings (cfl 0.3, cfl_limit 0.5) and with the
-             adaptive default. With ``--peers`` (and clawpack installed) PyClaw Roe/MC at the same cell
+             adaptive step (cfl 0.5, cfl_limit 0.75: :data:`ADAPTIVE`). With ``--peers`` (and clawpack installed) PyClaw Roe/MC at the same cell
              counts in the same run (``benchmarks/peers/run_peers.py``), and diffsph's wall time at PyClaw's
              density L1 (log-log interpolation along the adaptive rows: time to equal error).
 ``exp6``     ``exp6_inert`` to 25 ms at the scene's dx (4 mm): wall, steps, p5 (S8), T5 (S7), max T_d and the
@@ -40,6 +40,8 @@ NS = (450, 900, 1800)
 FIXED = {"riemann": ['numerics.dt_mode="fixed"', "numerics.cfl=0.3", "numerics.cfl_limit=0.5"],
          "exp6": ['numerics.dt_mode="fixed"', "numerics.cfl=0.2", "numerics.cfl_limit=0.5"]}
 EXP6 = ["run.t_end=25e-3", "run.n_snapshots=25", "run.records_per_snapshot=200"]
+# the adaptive step as measured (not the default: the schema note of numerics.dt_mode)
+ADAPTIVE = ['numerics.dt_mode="adaptive"', "numerics.cfl=0.5", "numerics.cfl_limit=0.75"]
 
 
 def _res_row(res, t):
@@ -58,7 +60,7 @@ def part_riemann(repeats, peers):
         for n in NS:
             for mode in ("fixed", "adaptive"):
                 ov = [f"numerics.particles={n}"] + (["numerics.dx=0"] if problem == "strong" else [])
-                ov += FIXED["riemann"] if mode == "fixed" else []
+                ov += FIXED["riemann"] if mode == "fixed" else ADAPTIVE
                 cfg = load_scene(problem, ov)
                 res, t = _measure(cfg, repeats, long_s=30.0)
                 row = dict(problem=problem, solver="diffsph", mode=mode, n=n, overrides=ov, cfl=cfg["numerics"]["cfl"],
@@ -136,7 +138,7 @@ def part_exp6():
 
     rows = {}
     for mode in ("fixed", "adaptive"):
-        ov = EXP6 + (FIXED["exp6"] if mode == "fixed" else [])
+        ov = EXP6 + (FIXED["exp6"] if mode == "fixed" else ADAPTIVE)
         cfg = load_scene("exp6_inert", ov)
         t0 = time.perf_counter()
         res = api.run(cfg, check=False)

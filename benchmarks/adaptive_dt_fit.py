@@ -8,12 +8,12 @@ Parts (``--parts``, all by default):
 
 ``scan``  ``fitting/exp6.toml`` (its resolution, dx = 8 mm), c2 at the start value, T_ign on ``--points``
           points over ``--span`` K around the start (718 K): the coupled loss with the held and with the free
-          schedule. Smoothness figure: the largest residual of a quadratic fit through the points, relative to
+          schedule (``--schedules``; ``fixed``: the fixed step of today's main, cfl 0.2, as the reference). Smoothness figure: the largest residual of a quadratic fit through the points, relative to
           the loss range over the scan (a smooth loss over 0.1 K is a quadratic to ~1e-6; a loss with steps
           from a flipping step count is not); also the largest jump of neighbouring second differences.
 ``eval``  One coupled loss evaluation (value only, compiled; the median of ``--repeats``) and one forward-mode
           gradient, with ``numerics.dt_mode = "fixed"`` (cfl 0.2, the fixed step the tube needs) and with the
-          adaptive default (replayed schedule), plus the inert history's run time (cache off).
+          adaptive step (cfl 0.5, replayed schedule), plus the inert history's run time (cache off).
 
 The curve is SYNTHETIC (``fitting/README.md``). Writes ``benchmarks/results/adaptive_dt_fit.json``.
 
@@ -33,6 +33,7 @@ import _common as C  # noqa: E402
 CONFIG = os.path.join(C.ROOT, "fitting", "exp6.toml")
 OUT = os.path.join(C.HERE, "results", "adaptive_dt_fit.json")
 FIXED = ['numerics.dt_mode="fixed"', "numerics.cfl=0.2"]  # the fixed step of today's main (cfl 0.2 in the tube)
+ADAPTIVE = ['numerics.dt_mode="adaptive"', "numerics.cfl=0.5", "numerics.cfl_limit=0.75"]  # as adaptive_dt.py
 
 
 def _problem(schedule="held", scene_extra=(), cache=True):
@@ -73,12 +74,13 @@ def _smoothness(T, L):
                 slope_sign_changes=int(np.sum(np.diff(np.sign(np.diff(L))) != 0)))
 
 
-def part_scan(points, span):
+def part_scan(points, span, schedules=("held", "free"), tag=""):
     import numpy as np
 
     out = {}
-    for schedule in ("held", "free"):
-        prob, prep = _problem(schedule)
+    for schedule in schedules:
+        # "fixed": today's fixed step (cfl 0.2), the reference without any step-size change
+        prob, prep = _problem("held", FIXED) if schedule == "fixed" else _problem(schedule, ADAPTIVE)
         c2, T0 = (float(v) for v in prob.space.theta0[:2])
         _, Lf = _loss_fn(prob)
         T = T0 + np.linspace(-span / 2, span / 2, points)
@@ -86,10 +88,10 @@ def part_scan(points, span):
         Lv = [Lf(np.array([c2, t])) for t in T]
         wall = time.perf_counter() - t0
         e = prob.experiments[0]
-        out[schedule] = dict(T_ign=T.tolist(), loss=Lv, c2=c2, wall_s=wall, prepare_s=prep,
+        out[schedule + tag] = dict(T_ign=T.tolist(), loss=Lv, c2=c2, span_K=span, wall_s=wall, prepare_s=prep,
                              history_steps=None if e.history.steps is None else int(e.history.steps.size),
                              **_smoothness(T, Lv))
-        C.log(f"scan {schedule}: {json.dumps({k: v for k, v in out[schedule].items() if not isinstance(v, list)})}")
+        C.log(f"scan {schedule + tag}: {json.dumps({k: v for k, v in out[schedule + tag].items() if not isinstance(v, list)})}")
     return out
 
 
@@ -99,7 +101,7 @@ def part_eval(repeats):
     import numpy as np
 
     out = {}
-    for name, extra in (("fixed", FIXED), ("adaptive", [])):
+    for name, extra in (("fixed", FIXED), ("adaptive", ADAPTIVE)):
         prob, prep = _problem("held", extra, cache=False)
         e = prob.experiments[0]
         L, _ = _loss_fn(prob)
@@ -140,6 +142,8 @@ def main(argv=None):
     ap.add_argument("--points", type=int, default=21)
     ap.add_argument("--span", type=float, default=0.1, help="T_ign span of the scan [K]")
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--schedules", default="held,free", help="scan: held, free and/or fixed (the fixed step)")
+    ap.add_argument("--tag", default="", help="scan: suffix of the result keys (e.g. _fine for a second span)")
     ap.add_argument("--out", default=OUT)
     a = ap.parse_args(argv)
     import jax
@@ -154,7 +158,7 @@ def main(argv=None):
         res.update({k: v for k, v in old.items() if k in ("scan", "eval")})
     parts = a.parts.split(",")
     if "scan" in parts:
-        res["scan"] = part_scan(a.points, a.span)
+        res["scan"] = dict(res.get("scan", {}), **part_scan(a.points, a.span, a.schedules.split(","), a.tag))
     if "eval" in parts:
         res["eval"] = part_eval(a.repeats)
     res["loadavg_after"] = C.loadavg()

@@ -21,13 +21,15 @@ from diffsph.host import api
 from diffsph.scenes import build
 from diffsph.scenes import load as config
 
-SOD = ("numerics.particles=225", "run.t_end=0.2")
+# the adaptive settings (not the default: schema note of numerics.dt_mode)
+ADAPTIVE = ('numerics.dt_mode="adaptive"', "numerics.cfl=0.5", "numerics.cfl_limit=0.75")
+SOD = ("numerics.particles=225", "run.t_end=0.2") + ADAPTIVE
 
 
 @pytest.fixture(scope="module")
 def logged(x64):
     cfg = config.load_scene("sod", list(SOD))
-    assert cfg["numerics"]["dt_mode"] == "adaptive"  # the default
+    assert cfg["numerics"]["dt_mode"] == "adaptive"
     return cfg, api.run(cfg, check=False, log_steps=True)
 
 
@@ -103,3 +105,13 @@ def test_reverse_mode_through_a_replay_equals_central_differences(logged):
     assert abs(g) > 0
     assert abs(g - g_fwd) <= 1e-10 * abs(g)  # reverse = forward mode through the replay
     assert min(rel) <= 1e-4
+
+
+def test_adaptive_step_estimate_is_from_above_and_within_a_few_times(logged):
+    """``Setup.meta["steps_estimate"]`` (the progress bar's and the cost model's steps, from the a-priori
+    signal-speed bound) bounds the steps the adaptive run takes, and not by orders of magnitude."""
+    cfg, res = logged
+    est = build(cfg).meta["steps_estimate"]
+    steps = res.summary["steps"]
+    print(f"estimated {est}, taken {steps}")
+    assert steps <= est <= 4 * steps

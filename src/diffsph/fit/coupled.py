@@ -21,7 +21,7 @@ fit's few parameters: no stored trajectory, tangents batched) and ``jax.grad``/`
   n_sub States, one extra forward recomputation).
 
 Step schedule. With a fixed step the window is ``n_rec`` records of ``n_sub`` steps. With adaptive steps
-(the default) the window *replays* the inert run's accepted steps from the start state
+(``numerics.dt_mode = "adaptive"``) the window *replays* the inert run's accepted steps from the start state
 (``InertHistory.window_data``: the stored State and the schedule ``dts``, both data): the same steps at
 every parameter value, so the loss has no steps from a step count that flips with the parameters, and the
 records are the simulator's own (interpolated in time between the two steps around each record time,

@@ -2,7 +2,7 @@ r"""The inert history of an experiment: one inert two-phase run (the burn model 
 per parcel, with stored States and the shock's reflection time; cached on disk.
 
 The run is recorded every ``history_dt`` (default 5 us; ``n_sub`` steps of the fixed step, or -- adaptive
-steps, the default -- interpolated linearly in time between the two steps around each record time,
+steps (``numerics.dt_mode = "adaptive"``) -- interpolated linearly in time between the two steps around each record time,
 :func:`diffsph.core.integrator.sample`) with, for every cloud parcel (ordered by its identity ``pid``,
 since the cloud is re-sorted along x each step):
 

@@ -212,20 +212,22 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "kernel": Field("str", "cubic", "SPH kernel", choices=("cubic", "quintic")),
         "eta": Field("float", 1.2, "h = eta * local particle spacing", pos),
         "stencil": Field("int", 0, "neighbours per side K (0 = automatic from kernel support)", nonneg),
-        "dt_mode": Field("str", "adaptive", "time step: 'adaptive' (from the flow every step: the measured Courant "
+        "dt_mode": Field("str", "fixed", "time step: 'adaptive' (from the flow every step: the measured Courant "
                          "number held at cfl) or 'fixed' (one step for the whole run from an a-priori signal-speed "
                          "bound: the reference, and the path for reverse-mode derivatives)", choices=("adaptive", "fixed"),
-                         note="the paper does not state its time-step rule; adaptive holds every step's measured Courant "
-                              "number in [0.8, 1] x cfl (docs/design.md, benchmarks/adaptive_dt.py), fixed is the "
-                              "earlier rule (one step from the exact-solution states with a 1.5 margin)"),
-        "cfl": Field("float", 0.5, "Courant number: adaptive: no step is accepted above it (steps aim at dt_aim x cfl); "
-                     "fixed: the a-priori bound's (tube scenes need 0.2 there: the reflected shock meeting the contact "
-                     "makes states the bound misses)", pos,
-                     note="0.5 with the adaptive step: the verification tests hold at it (larger values not swept yet)"),
+                         note="the paper does not state its time-step rule; fixed (the default) is one step from the "
+                              "exact-solution states with a 1.5 margin; adaptive holds every step's measured Courant "
+                              "number in [0.8, 1] x cfl (docs/design.md, benchmarks/adaptive_dt.py) with cfl = 0.5 and "
+                              "cfl_limit = 0.75, but is not the default: at dx = 8 mm it moves exp6_inert's max T_d "
+                              "1.4 ms after the reflection from 721 K to 690 K (tests/test_twophase_exp6.py)"),
+        "cfl": Field("float", 0.3, "Courant number: fixed: of the a-priori bound (the tube scenes set 0.2: the reflected "
+                     "shock meeting the contact makes states the bound misses); adaptive: no step is accepted above "
+                     "it (steps aim at dt_aim x cfl; the gas verification tests hold at 0.5)", pos),
         "dt_aim": Field("float", 0.95, "adaptive: the step aims at dt_aim x cfl from the last step's signal rate, so that "
                         "the rate's growth over one step rarely forces a redo", lambda v: None if 0 < v <= 1 else "must be in (0, 1]"),
         "dt_max": Field("float", 0.0, "adaptive: the largest step [s] (0 = the record interval)", nonneg),
-        "cfl_limit": Field("float", 0.75, "run is flagged if the measured Courant number exceeds this (the adaptive step keeps it at cfl)", pos),
+        "cfl_limit": Field("float", 0.5, "run is flagged if the measured Courant number exceeds this (the adaptive step "
+                           "keeps it at or below cfl: set cfl_limit above cfl, e.g. 0.75 with cfl 0.5)", pos),
         "vmax": Field("float", 0.0, "signal speed bound for a fixed step [m/s] (0 = estimate); a bound given here makes "
                       "the step fixed (dt_mode = 'fixed')", nonneg),
         "alpha": Field("float", 1.0, "artificial viscosity alpha", nonneg),

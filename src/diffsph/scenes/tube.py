@@ -1,10 +1,10 @@
 """Shock tubes and Riemann problems (``scene.kind = "tube" | "riemann"``): the gas lattice, the two
 states, the optional particle cloud (:mod:`.cloud`) and the time grid.
 
-The fixed time step (``numerics.dt_mode = "fixed"``) is dt = cfl * min_region(h_region / v_sig_region), with
+The fixed time step (``numerics.dt_mode = "fixed"``, the default) is dt = cfl * min_region(h_region / v_sig_region), with
 each region's spacing and signal speed taken from the exact Riemann solution (and, for tubes, the
 reflected-shock state 5); the run measures its own Courant number every step and fails if it exceeds
-``cfl_limit``. The adaptive step (the default) takes dt from the flow instead (:mod:`diffsph.core.integrator`).
+``cfl_limit``. The adaptive step (``dt_mode = "adaptive"``) takes dt from the flow instead (:mod:`diffsph.core.integrator`).
 """
 from __future__ import annotations
 
