@@ -74,13 +74,13 @@ def _smoothness(T, L):
                 slope_sign_changes=int(np.sum(np.diff(np.sign(np.diff(L))) != 0)))
 
 
-def part_scan(points, span, schedules=("held", "free"), tag=""):
+def part_scan(points, span, schedules=("held", "free"), tag="", extra=()):
     import numpy as np
 
     out = {}
     for schedule in schedules:
         # "fixed": today's fixed step (cfl 0.2), the reference without any step-size change
-        prob, prep = _problem("held", FIXED) if schedule == "fixed" else _problem(schedule, ADAPTIVE)
+        prob, prep = _problem("held", FIXED) if schedule == "fixed" else _problem(schedule, ADAPTIVE + list(extra))
         c2, T0 = (float(v) for v in prob.space.theta0[:2])
         _, Lf = _loss_fn(prob)
         T = T0 + np.linspace(-span / 2, span / 2, points)
@@ -89,6 +89,7 @@ def part_scan(points, span, schedules=("held", "free"), tag=""):
         wall = time.perf_counter() - t0
         e = prob.experiments[0]
         out[schedule + tag] = dict(T_ign=T.tolist(), loss=Lv, c2=c2, span_K=span, wall_s=wall, prepare_s=prep,
+                                   extra_overrides=list(extra) if schedule != "fixed" else [],
                              history_steps=None if e.history.steps is None else int(e.history.steps.size),
                              **_smoothness(T, Lv))
         C.log(f"scan {schedule + tag}: {json.dumps({k: v for k, v in out[schedule + tag].items() if not isinstance(v, list)})}")
@@ -144,6 +145,7 @@ def main(argv=None):
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--schedules", default="held,free", help="scan: held, free and/or fixed (the fixed step)")
     ap.add_argument("--tag", default="", help="scan: suffix of the result keys (e.g. _fine for a second span)")
+    ap.add_argument("--set", action="append", default=[], help="scan: scene overrides after the adaptive ones")
     ap.add_argument("--out", default=OUT)
     a = ap.parse_args(argv)
     import jax
@@ -158,7 +160,7 @@ def main(argv=None):
         res.update({k: v for k, v in old.items() if k in ("scan", "eval")})
     parts = a.parts.split(",")
     if "scan" in parts:
-        res["scan"] = dict(res.get("scan", {}), **part_scan(a.points, a.span, a.schedules.split(","), a.tag))
+        res["scan"] = dict(res.get("scan", {}), **part_scan(a.points, a.span, a.schedules.split(","), a.tag, a.set))
     if "eval" in parts:
         res["eval"] = part_eval(a.repeats)
     res["loadavg_after"] = C.loadavg()
