@@ -100,7 +100,8 @@ def cmd_run(args) -> int:
     est = estimate_run(setup)
     announce(cfg["scene"]["name"], est)
     try:
-        res = run(cfg, progress=progress_setting(args), check=True, setup=setup, watch=Watch(cfg["scene"]["name"], est))
+        res = run(cfg, progress=progress_setting(args), check=True, setup=setup, watch=Watch(cfg["scene"]["name"], est),
+                  log_steps=bool(args.cost and cfg["cloud"]["enabled"]))
     except SimulationError as e:
         err(f"diffsph: error: {one_line(e)}")
         return EXIT_SIMULATION

@@ -97,7 +97,7 @@ def coupled_estimate(prob, settings, n_params: int) -> str:
     """The line printed before a coupled stage: each evaluation's reactive run (steps, particles, the
     cost model's time) and the stage's bound, ``max_iter`` iterations of one residual and one Jacobian
     (``jac = fd``: 2p runs; fwd/jvp: about p + 1 runs' worth; rev: about 3)."""
-    steps = [int(e.n_rec * e.history.n_sub) for e in prob.experiments]
+    steps = [e.window_steps() for e in prob.experiments]
     per = sum(estimate_steps(n, int(e.setup.meta["particles"]), int(e.setup.meta["cloud_particles"]), burn=True,
                              compile=False)["wall_s"] for n, e in zip(steps, prob.experiments))
     jac_runs = {"fd": 2 * n_params, "fwd": n_params + 1, "jvp": n_params + 1, "rev": 3}.get(settings["jac"], n_params + 1)
@@ -137,8 +137,9 @@ def prepare_problem(prob, progress=False, log=None):
             continue
         est = estimate_steps(plan["steps"], plan["particles"], plan["cloud_particles"])
         log(f"inert history of {e.name} ({e.cfg['scene']['name']}): {plan['particles']} gas + "
-            f"{plan['cloud_particles']} cloud particles, about {plan['steps']} steps of dt = {e.model.dt:.3g} s; "
-            f"estimated {human_seconds(est['wall_s'])} ({est['method']})")
+            f"{plan['cloud_particles']} cloud particles, about {plan['steps']} steps"
+            + (f" of dt = {e.model.dt:.3g} s; " if e.model.dt_mode == "fixed" else " (adaptive, estimated from above); ")
+            + f"estimated {human_seconds(est['wall_s'])} ({est['method']})")
         bars[e.name] = bar(round(plan["t_end_s"] * 1e3, 3), desc=f"inert {e.name}", unit="ms", progress=progress,
                            bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} ms [{elapsed}<{remaining}]")
     try:

@@ -137,6 +137,7 @@ class Experiment:
         self.use_cache = use_cache
         self.history = None
         self.k0 = None
+        self.step_schedule = "held"  # adaptive steps, coupled mode: held | free (fit.step_schedule)
 
     # -- inert history -------------------------------------------------------------------------
     @property
@@ -165,7 +166,9 @@ class Experiment:
             t_refl = arrival_times([], c["domain"]["x_membrane"], c["domain"]["x_max"], st).t_end
             t_end = t_refl + after + 2e-4 + self.chunk_dt
         m = self.setup.meta
-        return dict(cached=bool(path is not None and path.is_file()), steps=int(math.ceil(t_end / float(self.model.dt))),
+        # steps per simulated second: the fixed step's, or the adaptive a-priori estimate's (scenes.setup.steps_estimate)
+        rate = m.get("steps_estimate", self.model.n_steps) / float(self.cfg["run"]["t_end"])
+        return dict(cached=bool(path is not None and path.is_file()), steps=int(math.ceil(t_end * rate)),
                     particles=int(m["particles"]), cloud_particles=int(m["cloud_particles"]), t_end_s=float(t_end))
 
     def prepare(self, T_low: float, margin: Optional[float] = None, progress=None) -> "Experiment":
@@ -214,9 +217,25 @@ class Experiment:
                 jnp.asarray(h.m0))
 
     def coupled_data(self):
-        """The stored inert State at the start record."""
+        """The stored inert State at the start record (adaptive steps: with the step schedule from there)."""
         self._need()
-        return self.history.state_at(self.b0)
+        return self.history.window_data(self.b0)
+
+    def window_steps(self) -> int:
+        """The steps of one coupled evaluation: ``n_rec`` records of ``n_sub`` steps (fixed), or the replayed
+        schedule's from the start state to the end of the window (adaptive)."""
+        self._need()
+        h = self.history
+        if not h.adaptive:
+            return int(self.n_rec * h.n_sub)
+        return int(h.steps.size - int(np.asarray(h.states.step)[self.b0]))
+
+    def mean_dt(self) -> float:
+        """The fixed step, or the mean accepted step of the adaptive inert history [s]."""
+        h = self.history
+        if h is None or not h.adaptive:
+            return float(self.model.dt)
+        return float(np.mean(h.steps))
 
     def grid_fn(self, mode: str, remat: str = "step"):
         """``(params: BurnParams, data) -> intensity on the record grid`` for ``mode``."""
@@ -225,7 +244,10 @@ class Experiment:
             dm = self.model.dust
             return frozen_curve_fn(self.settings, dm.d0, dm.rho_mat, self.history.dt_rec, self.observable)
         if mode == "coupled":
-            return coupled_curve_fn(self.model, self.history.n_sub, self.n_rec, self.observable, remat)
+            h = self.history
+            replay = (self.k0, h.window_bound(self.b0, self.n_rec)) if h.adaptive else None
+            return coupled_curve_fn(self.model, h.n_sub, self.n_rec, self.observable, remat, replay,
+                                    hold=self.step_schedule == "held")
         raise ValueError(f"mode must be 'frozen' or 'coupled', got {mode!r}")
 
     def data(self, mode: str):

@@ -68,7 +68,7 @@ def fit_report(fc, prob, res, stage, unc, stage_reports, status, wall) -> dict:
     for k, e in enumerate(prob.experiments):
         d = dict(scene=e.cfg["scene"]["name"], curve=e.curve.source, n_points=e.curve.n,
                  t_reflection_s=float(e.history.t_reflection), t_start_s=float(e.t0),
-                 dt_s=float(e.model.dt), gas_particles=int(e.setup.meta["particles"]),
+                 dt_s=e.mean_dt(), dt_mode=e.model.dt_mode, gas_particles=int(e.setup.meta["particles"]),
                  inert_wall_s=float(e.history.wall_s), inert_cached=bool(e.history.cached))
         if "scale" in aux:
             d["scale"] = float(np.asarray(aux["scale"])[k])

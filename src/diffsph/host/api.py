@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import Optional
 
 import jax
 import numpy as np
@@ -31,19 +32,49 @@ class RunResult:
     wall_s: float
     compile_s: float
     summary: dict
+    steps: Optional[np.ndarray] = None  # adaptive runs with log_steps: every accepted step of the run [s]
+    # adaptive runs with log_steps: per snapshot interval (first step index, its accepted steps) -- the last
+    # one of an interval is its crossing step, which the next interval takes again from the state before it
+    # (the same step, except before the landing interval, which splits its time into equal steps)
+    step_log: Optional[list] = None
 
 
 def run(cfg: dict, progress: bool | None = False, check: bool = True, setup: Setup | None = None,
-        watch=None) -> RunResult:
+        watch=None, log_steps: bool = False, steps: Optional[np.ndarray] = None) -> RunResult:
     """Run a validated config: ``setup`` (default ``build(cfg)``; pass it when it was built already,
     e.g. to print an estimate first), ``progress`` a bar over the steps (:mod:`diffsph.base.progress`:
     None = when stderr is a terminal, True = always, False = never), ``check`` raise
     :class:`SimulationError` when the run went bad, ``watch(steps_done, steps_total, elapsed_s)`` called
-    after every snapshot interval (the CLI's late estimate)."""
+    after every snapshot interval (the CLI's late estimate; adaptive steps: ``steps_total`` is the a-priori
+    estimate ``setup.meta["steps_estimate"]``, at least the steps done).
+
+    Adaptive steps only: ``log_steps`` records every accepted step (``RunResult.steps``, ``RunResult.step_log``);
+    ``steps`` replays such a record: ``RunResult.step_log`` replays the run exactly (each interval with its own
+    crossing step), ``RunResult.steps`` (an array) the run's trajectory (the crossing step before the landing
+    interval is the landing one's: that interval's records after its last one differ at the scheme's
+    accuracy; e.g. the gas-only run of :func:`diffsph.host.cost.cost_of_particle_phase`)."""
     setup = build(cfg) if setup is None else setup
     model = setup.model
-    steps_per_snap = model.n_sub * model.n_rec
-    pbar = bar(model.n_steps, desc=cfg["scene"]["name"], unit="step", progress=progress, unit_scale=True)
+    adaptive = model.dt_mode == "adaptive"
+    if steps is not None and not adaptive:
+        raise ValueError("run: a step record can only be replayed with numerics.dt_mode = 'adaptive'")
+    per_interval = None
+    if isinstance(steps, list):  # a step log: [(first step, steps)] per interval
+        n_all = max(g + len(d) for g, d in steps)
+        merged = np.zeros(n_all, np.asarray(steps[0][1]).dtype)
+        for g, d in steps:
+            merged[g:g + len(d)] = d
+        per_interval = []
+        for g, d in steps:
+            own = merged.copy()
+            own[g:g + len(d)] = d
+            per_interval.append(own)
+        steps = merged
+    dts = None if steps is None else jax.numpy.asarray(steps)
+    logs, log_len = [], 1024
+    total = int(setup.meta.get("steps_estimate", model.n_steps)) if dts is None else int(dts.shape[0])
+    pbar = bar(total, desc=cfg["scene"]["name"], unit="step", progress=progress, unit_scale=True)
+    shown = 0
     t0 = time.perf_counter()
     state, rec0 = integrator.start(setup.state, setup.params, model)
     jax.block_until_ready(state)
@@ -52,16 +83,34 @@ def run(cfg: dict, progress: bool | None = False, check: bool = True, setup: Set
     t_compile = None
     for i in range(model.n_snap):
         ts = time.perf_counter()
-        state, (r, s) = integrator.advance(state, setup.params, model)
+        land = i == model.n_snap - 1
+        if dts is not None:
+            di = dts if per_interval is None else jax.numpy.asarray(per_interval[min(i, len(per_interval) - 1)])
+            state, (r, s) = integrator.advance_replay(state, setup.params, model, land, i, di)
+        elif adaptive and log_steps:
+            while True:  # a log too short for the interval: the interval again with a longer one
+                new, (r, s), extra = integrator.advance_logged(state, setup.params, model, land, i, log_len)
+                if not bool(extra["log"].full):
+                    break
+                log_len *= 2
+            logs.append((int(state.step), np.asarray(extra["log"].dt)[: int(extra["log"].n)]))
+            state = new
+        else:
+            state, (r, s) = integrator.advance(state, setup.params, model, land, i)
         jax.block_until_ready(state)
         if t_compile is None:
             t_compile = time.perf_counter() - ts  # first call: compile + one interval
         recs.append(jax.tree.map(np.asarray, r))
         snaps.append(jax.tree.map(lambda a: np.asarray(a)[None], s))
-        pbar.update(steps_per_snap)
+        done = int(state.step)
+        if done > total:  # adaptive: more steps than the a-priori estimate
+            total = done
+            pbar.total = total
+        pbar.update(done - shown)
+        shown = done
         pbar.set_postfix_str(f"t = {float(state.t):.4g} s", refresh=False)
         if watch is not None:
-            watch((i + 1) * steps_per_snap, model.n_steps, time.perf_counter() - t0)
+            watch(done, total, time.perf_counter() - t0)
         if int(state.err.code) != 0:
             break
     pbar.close()
@@ -74,7 +123,13 @@ def run(cfg: dict, progress: bool | None = False, check: bool = True, setup: Set
         compile_s = max(0.0, t_compile - per)
     else:
         compile_s = float("nan")
-    res = RunResult(cfg, setup, state, records, snapshots, wall, compile_s, {})
+    if logs:  # the intervals overlap by the crossing step each takes past its end (the next takes it again)
+        steps = np.zeros(int(state.step), logs[0][1].dtype)
+        for g, d in logs:
+            n = min(len(d), steps.size - g)
+            steps[g:g + n] = d[:n]
+    res = RunResult(cfg, setup, state, records, snapshots, wall, compile_s, {}, steps if logs else None,
+                    [(g, d) for g, d in logs] if logs else None)
     res.summary = summarise(res)
     if check and not res.summary["finite"]:
         raise SimulationError(res.summary["error"])
@@ -99,13 +154,17 @@ def summarise(res: RunResult) -> dict:
         cloud_particles=setup.meta["cloud_particles"],
         stencil=setup.meta["stencil"],
         steps=int(res.final.step),
-        dt_s=setup.model.dt,
+        # fixed: the step; adaptive: the mean step
+        dt_s=setup.model.dt if setup.model.dt_mode == "fixed" else float(res.final.t) / max(1, int(res.final.step)),
+        dt_mode=setup.model.dt_mode,
+        cfl=cfg["numerics"]["cfl"],
         wall_s=res.wall_s,
         compile_s=res.compile_s,
         t_end_s=float(res.final.t),
         finite=int(err.code) == 0,
         error=error_text(err, cfg, res.final),
         cfl_max=float(err.cfl_max),
+        cfl_min=float(err.cfl_min),
         mass_rel_error=abs(float(rec["mass"][-1]) - m0) / abs(m0),
         energy_rel_error=abs(float(rec["energy"][-1]) - e0) / abs(e0),
         dtype=cfg["numerics"]["dtype"],

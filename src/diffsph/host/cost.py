@@ -19,6 +19,7 @@ import copy
 
 import numpy as np
 
+from ..scenes.setup import dt_mode
 from .api import run
 
 __all__ = ["COST_MODEL", "estimate_run", "estimate_steps", "cost_of_particle_phase"]
@@ -44,26 +45,33 @@ def estimate_steps(steps: int, particles: int, cloud_particles: int = 0, burn: b
 
 
 def estimate_run(setup, coefficients: dict | None = None) -> dict:
-    """:func:`estimate_steps` for the run of a built scene (its steps, particle counts, burn model)."""
+    """:func:`estimate_steps` for the run of a built scene (its steps, particle counts, burn model). Steps:
+    ``setup.meta["steps_estimate"]`` (:func:`diffsph.scenes.setup.steps_estimate`: exact for a fixed step,
+    an a-priori estimate from above for adaptive steps)."""
     m = setup.meta
     burn = getattr(setup.model, "burn", None) is not None
-    return estimate_steps(setup.model.n_steps, m["particles"], m.get("cloud_particles", 0), burn,
-                          coefficients=coefficients)
+    return estimate_steps(m.get("steps_estimate", setup.model.n_steps), m["particles"], m.get("cloud_particles", 0),
+                          burn, coefficients=coefficients)
 
 
 def cost_of_particle_phase(cfg, result=None) -> dict:
     """What the particle phase costs: the two-phase run (``result``, or run here) beside a gas-only run
-    of the same config with ``cloud.enabled = false`` (same lattice, same time step, same steps).
+    of the same config with ``cloud.enabled = false`` (same lattice, same steps: with adaptive steps the gas
+    run replays the two-phase run's, so a ``result`` run without ``log_steps`` is run again with it).
 
     Returns wall and compile seconds, steps and microseconds per step (wall minus compile, over the
     steps) of both runs and their ratio. Opt-in (it costs a second run): ``diffsph run --cost``."""
     if not cfg["cloud"]["enabled"]:
         raise ValueError("cost_of_particle_phase: the config has no cloud (cloud.enabled = false)")
+    adaptive = dt_mode(cfg) == "adaptive"
+    if adaptive and (result is None or result.steps is None):
+        result = run(cfg, check=False, log_steps=True)
     two = result if result is not None else run(cfg, check=False)
     gas_cfg = copy.deepcopy(cfg)
     gas_cfg["cloud"]["enabled"] = False
     gas_cfg["burn"]["model"] = "none"
-    one = run(gas_cfg, check=False)
+    # adaptive steps: the gas alone replays the two-phase run's steps (same steps, same dt)
+    one = run(gas_cfg, check=False, steps=two.steps if adaptive else None)
 
     def entry(r):
         s = r.summary
