@@ -32,12 +32,21 @@ Parts (``--parts``, all by default):
 
     python benchmarks/paper_numbers.py                 # ~2 h on 2 shared cores
     python benchmarks/paper_numbers.py --parts burn    # ~10 min
+    python benchmarks/paper_numbers.py --parts defaults --dx 2e-3 --scenes exp6      # one resolution, one group
+    python benchmarks/paper_numbers.py --reanalyse     # the numbers again from the saved records (seconds)
 
-Writes results/paper_numbers.json (after every case, with ``complete`` false until the end).
+Writes results/paper_numbers.json after every case, merged into what the file already holds (so
+processes measuring different cases can run side by side; the file is locked while it is written);
+``complete`` is true once every case of every part is there. Each case also carries the date,
+command and git revision that measured it (``measured``). The records of every run are kept in
+results/paper_numbers_records/<part>_<key>_<case>.npz (not committed) so that ``--reanalyse``
+recomputes the numbers with the current ``diffsph.host.ignition`` definitions without a rerun.
 """
 from __future__ import annotations
 
 import argparse
+import fcntl
+import json
 import os
 import sys
 import time
@@ -82,27 +91,49 @@ def _run(scene, over):
     return r, time.perf_counter() - t0
 
 
-def _numbers(r, wall):
-    """The inert-run numbers of one run (module docstring)."""
+RECORDS = os.path.join(HERE, "results", "paper_numbers_records")
+SCENE_OF = {"exp6": "exp6_inert", "exp28": "exp28_inert", "exp29": "exp29_inert", "gas": "exp6"}
+
+
+def _keep(r, name, scene, over):
+    """Save a run's records (and how to rebuild its config) for ``--reanalyse``."""
     import numpy as np
 
-    from diffsph.host.ignition import estimate
+    os.makedirs(RECORDS, exist_ok=True)
+    np.savez_compressed(os.path.join(RECORDS, name + ".npz"), **{k: np.asarray(v) for k, v in r.records.items()},
+                        _scene=np.array(scene), _over=np.array(json.dumps(list(over))),
+                        _summary=np.array(json.dumps({k: r.summary.get(k) for k in ("finite", "error", "t_end_s",
+                                                                                      "energy_rel_error")})))
 
+
+def _numbers(r, wall):
+    """The inert-run numbers of one run (module docstring)."""
     s = r.summary
     out = dict(wall_s=wall, finite=bool(s["finite"]), error=s["error"], t_end_s=s["t_end_s"],
                energy_rel_error=s["energy_rel_error"], max_particle_temperature_K=s.get("max_particle_temperature_K"),
                max_drag_acceleration_m_s2=s.get("max_drag_acceleration_m_s2"),
                max_collision_acceleration_m_s2=s.get("max_collision_acceleration_m_s2"),
                collision_to_drag_acceleration=s.get("collision_to_drag_acceleration"))
-    rec = {k: np.asarray(v) for k, v in r.records.items()}
+    out.update(_from_records(r.records, r.cfg, out["finite"]))
+    return out
+
+
+def _from_records(records, cfg, finite):
+    """The numbers that the records alone give (``diffsph.host.ignition.estimate``)."""
+    import numpy as np
+
+    from diffsph.host.ignition import estimate
+
+    out = {}
+    rec = {k: np.asarray(v) for k, v in records.items()}
     n = len(rec["t"])
-    if not out["finite"]:  # keep the records up to the failure
+    if not finite:  # keep the records up to the failure
         good = np.nonzero(rec["err_code"] == 0)[0]
         n = int(good[-1]) + 1 if len(good) else 1
         rec = {k: v[:n] for k, v in rec.items()}
     if n < 3:
         return out
-    e = estimate(rec, r.cfg)
+    e = estimate(rec, cfg)
     tr = e["t_reflection_s"]
     out["t_reflection_ms"] = None if tr is None else 1e3 * tr
     ms = lambda v: None if v is None else 1e3 * v  # noqa: E731
@@ -124,54 +155,75 @@ def _numbers(r, wall):
     return out
 
 
-def _sensor_l1(gas, inert, t_max):
-    """Per sensor: sum |p_inert - p_gas| / sum |p_gas| over the records up to t_max (same record clock)."""
+def _sensor_l1(gas, inert, names, t_max):
+    """Per sensor: sum |p_inert - p_gas| / sum |p_gas| over the records up to t_max (same record clock);
+    ``gas``, ``inert``: records."""
     import numpy as np
 
-    t = np.asarray(gas.records["t"])
-    assert np.allclose(t, np.asarray(inert.records["t"]))
+    t = np.asarray(gas["t"])
+    assert np.allclose(t, np.asarray(inert["t"]))
     sel = t <= t_max + 1e-12
-    pg, pc = np.asarray(gas.records["p_sensors"])[sel], np.asarray(inert.records["p_sensors"])[sel]
-    names = gas.cfg["sensors"]["names"]
+    pg, pc = np.asarray(gas["p_sensors"])[sel], np.asarray(inert["p_sensors"])[sel]
     return {n: float(np.sum(np.abs(pc[:, k] - pg[:, k])) / np.sum(np.abs(pg[:, k]))) for k, n in enumerate(names)}
 
 
-def part_defaults(C, out, save):
+def _stamp(C):
+    return dict(date=C.now_iso(), command=" ".join(["python"] + sys.argv), git=C.versions()["diffsph_git"],
+                loadavg=C.loadavg())
+
+
+def part_defaults(C, out, save, dxs=(4e-3, 2e-3), scenes=("exp6", "exp28", "exp29")):
     res = out.setdefault("defaults", {})
-    for dx, per_ms in ((4e-3, 400), (2e-3, 800)):
+    for dx in dxs:
+        per_ms = int(round(400 * 4e-3 / dx))
         key = f"dx{dx * 1e3:g}mm"
         row = res.setdefault(key, {"dx": dx})
-        inert, w = _run("exp6_inert", _over(T_LONG, dx, per_ms))
-        row["exp6"] = _numbers(inert, w)
-        C.log(f"defaults {key} exp6: {row['exp6']}")
-        save()
-        gas, wg = _run("exp6", _over(T_LONG, dx, per_ms))
-        row["gas_only_wall_s"] = wg
-        row["gas_only_energy_rel_error"] = gas.summary["energy_rel_error"]
-        row["sensor_l1"] = _sensor_l1(gas, inert, T_LONG)
-        C.log(f"defaults {key} sensor L1: {row['sensor_l1']}")
-        del gas, inert
-        save()
-        for scene in ("exp28_inert", "exp29_inert"):
-            r, w = _run(scene, _over(T_SHORT, dx, per_ms))
-            row[scene.split("_")[0]] = _numbers(r, w)
-            C.log(f"defaults {key} {scene}: {row[scene.split('_')[0]]}")
+        if "exp6" in scenes:
+            over = _over(T_LONG, dx, per_ms)
+            inert, w = _run("exp6_inert", over)
+            _keep(inert, f"defaults_{key}_exp6", "exp6_inert", over)
+            row["exp6"] = dict(_numbers(inert, w), measured=_stamp(C))
+            C.log(f"defaults {key} exp6: {row['exp6']}")
+            save()
+            gas, wg = _run("exp6", over)
+            _keep(gas, f"defaults_{key}_gas", "exp6", over)
+            row["gas_only_wall_s"] = wg
+            row["gas_only_energy_rel_error"] = gas.summary["energy_rel_error"]
+            row["sensor_l1"] = _sensor_l1(gas.records, inert.records, gas.cfg["sensors"]["names"], T_LONG)
+            C.log(f"defaults {key} sensor L1: {row['sensor_l1']}")
+            del gas, inert
+            save()
+        for name in ("exp28", "exp29"):
+            if name not in scenes:
+                continue
+            over = _over(T_SHORT, dx, per_ms)
+            r, w = _run(SCENE_OF[name], over)
+            _keep(r, f"defaults_{key}_{name}", SCENE_OF[name], over)
+            row[name] = dict(_numbers(r, w), measured=_stamp(C))
+            C.log(f"defaults {key} {name}: {row[name]}")
             save()
 
 
-def part_choices(C, out, save):
+def part_choices(C, out, save, tags=None):
     res = out.setdefault("choices", {})
     dx, per_ms = 4e-3, 400
     for tag, over, also_28_29 in CHOICES:
+        if tags is not None and tag not in tags:
+            continue
         row = res.setdefault(tag, {"overrides": over})
-        r, w = _run("exp6_inert", _over(T_LONG, dx, per_ms) + over)
-        row["exp6"] = _numbers(r, w)
+        o = _over(T_LONG, dx, per_ms) + over
+        r, w = _run("exp6_inert", o)
+        _keep(r, f"choices_{tag}_exp6", "exp6_inert", o)
+        row["exp6"] = dict(_numbers(r, w), measured=_stamp(C))
         C.log(f"choice {tag} exp6: {row['exp6']}")
         save()
         if also_28_29:
             for scene in ("exp28_inert", "exp29_inert"):
-                r, w = _run(scene, _over(T_SHORT, dx, per_ms) + over)
-                row[scene.split("_")[0]] = _numbers(r, w)
+                o = _over(T_SHORT, dx, per_ms) + over
+                r, w = _run(scene, o)
+                _keep(r, f"choices_{tag}_{scene.split('_')[0]}", scene, o)
+                row[scene.split("_")[0]] = dict(_numbers(r, w), measured=_stamp(C))
+                C.log(f"choice {tag} {scene}: {row[scene.split('_')[0]]}")
                 save()
 
 
@@ -202,6 +254,60 @@ def part_burn(C, out, save):
         save()
 
 
+def _merge(dst, src):
+    for k, v in src.items():
+        if isinstance(v, dict) and isinstance(dst.get(k), dict):
+            _merge(dst[k], v)
+        else:
+            dst[k] = v
+
+
+def _complete(d):
+    """Every case of every part is in ``d``."""
+    rows = d.get("defaults", {})
+    ok = all(all(n in rows.get(k, {}) for n in ("exp6", "exp28", "exp29", "sensor_l1")) for k in ("dx4mm", "dx2mm"))
+    ch = d.get("choices", {})
+    ok &= all("exp6" in ch.get(tag, {}) and (not also or ("exp28" in ch[tag] and "exp29" in ch[tag]))
+              for tag, _, also in CHOICES)
+    return ok and all(k in d.get("burn", {}) for k in ("default_T5_merge", "oh_gas_local", "mass_exchange_printed"))
+
+
+def reanalyse(C, path):
+    """Recompute every record-derived number of the results file from the saved records."""
+    import glob
+
+    import numpy as np
+
+    from diffsph.scenes.load import load_scene
+
+    with open(path) as f:
+        d = json.load(f)
+    rec_of = {}
+    for fn in sorted(glob.glob(os.path.join(RECORDS, "*.npz"))):
+        z = np.load(fn)
+        rec_of[os.path.basename(fn)[:-4]] = z
+    for name, z in rec_of.items():
+        part, rest = name.split("_", 1)
+        key, case = rest.rsplit("_", 1)
+        if part not in ("defaults", "choices") or case == "gas":
+            continue
+        row = d.get(part, {}).get(key, {}).get(case)
+        if row is None:
+            continue
+        cfg = load_scene(str(z["_scene"]), json.loads(str(z["_over"])))
+        records = {k: z[k] for k in z.files if not k.startswith("_")}
+        row.update(_from_records(records, cfg, row["finite"]))
+        row["reanalysed"] = C.now_iso()
+        C.log(f"reanalysed {name}")
+    for key, row in d.get("defaults", {}).items():
+        g, i = rec_of.get(f"defaults_{key}_gas"), rec_of.get(f"defaults_{key}_exp6")
+        if g is not None and i is not None:
+            cfg = load_scene("exp6", json.loads(str(g["_over"])))
+            row["sensor_l1"] = _sensor_l1(g, i, cfg["sensors"]["names"], T_LONG)
+    d["complete"] = _complete(d)
+    C.write_json(d, path)
+
+
 def main(argv=None):
     import jax
 
@@ -210,19 +316,38 @@ def main(argv=None):
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--parts", default="defaults,choices,burn")
+    ap.add_argument("--dx", default="4e-3,2e-3", help="defaults: the resolutions [m], comma-separated")
+    ap.add_argument("--scenes", default="exp6,exp28,exp29", help="defaults: which of exp6 (with its gas-only "
+                    "run), exp28, exp29")
+    ap.add_argument("--choices", default=None, help="choices: which tags (comma-separated; default all)")
+    ap.add_argument("--reanalyse", action="store_true", help="recompute the numbers from the saved records")
     a = ap.parse_args(argv)
     path = os.path.join(HERE, "results", "paper_numbers.json")
-    out = dict(C.header(False), benchmark="paper_numbers", definitions=__doc__, complete=False,
+    if a.reanalyse:
+        reanalyse(C, path)
+        return 0
+    out = dict(C.header(False), benchmark="paper_numbers", definitions=__doc__,
                targets=dict(exp6_T_ign_K=718.0, exp28_T_ign_K=792.0, exp29_T_ign_K=800.0, t_above_ms=15.3,
                             slip2_m_s=200.0))
 
     def save():
-        C.write_json(out, path)
+        with open(path + ".lock", "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            d = {}
+            if os.path.exists(path):
+                with open(path) as f:
+                    d = json.load(f)
+            _merge(d, out)
+            d["complete"] = _complete(d)
+            d.pop("nonfinite", None)
+            C.write_json(d, path)
 
-    parts = {"defaults": part_defaults, "choices": part_choices, "burn": part_burn}
+    parts = {"defaults": lambda: part_defaults(C, out, save, tuple(float(x) for x in a.dx.split(",")),
+                                               tuple(a.scenes.split(","))),
+             "choices": lambda: part_choices(C, out, save, None if a.choices is None else set(a.choices.split(","))),
+             "burn": lambda: part_burn(C, out, save)}
     for p in a.parts.split(","):
-        parts[p](C, out, save)
-    out["complete"] = True
+        parts[p]()
     save()
     return 0
 
