@@ -178,19 +178,29 @@ def part_defaults(C, out, save, dxs=(4e-3, 2e-3), scenes=("exp6", "exp28", "exp2
         per_ms = int(round(400 * 4e-3 / dx))
         key = f"dx{dx * 1e3:g}mm"
         row = res.setdefault(key, {"dx": dx})
+        over = _over(T_LONG, dx, per_ms)
+        inert = None
         if "exp6" in scenes:
-            over = _over(T_LONG, dx, per_ms)
             inert, w = _run("exp6_inert", over)
             _keep(inert, f"defaults_{key}_exp6", "exp6_inert", over)
             row["exp6"] = dict(_numbers(inert, w), measured=_stamp(C))
             C.log(f"defaults {key} exp6: {row['exp6']}")
+            inert = inert.records
             save()
+        if "exp6" in scenes or "gas" in scenes:  # "gas" alone: the inert records from an earlier process
+            import numpy as np
+
             gas, wg = _run("exp6", over)
             _keep(gas, f"defaults_{key}_gas", "exp6", over)
             row["gas_only_wall_s"] = wg
             row["gas_only_energy_rel_error"] = gas.summary["energy_rel_error"]
-            row["sensor_l1"] = _sensor_l1(gas.records, inert.records, gas.cfg["sensors"]["names"], T_LONG)
-            C.log(f"defaults {key} sensor L1: {row['sensor_l1']}")
+            row["gas_only_max_Tg_K"] = float(np.max(np.asarray(gas.records["max_Tg"])))
+            fn = os.path.join(RECORDS, f"defaults_{key}_exp6.npz")
+            if inert is None and os.path.exists(fn):
+                inert = dict(np.load(fn))
+            if inert is not None:
+                row["sensor_l1"] = _sensor_l1(gas.records, inert, gas.cfg["sensors"]["names"], T_LONG)
+                C.log(f"defaults {key} sensor L1: {row['sensor_l1']}")
             del gas, inert
             save()
         for name in ("exp28", "exp29"):
@@ -318,7 +328,7 @@ def main(argv=None):
     ap.add_argument("--parts", default="defaults,choices,burn")
     ap.add_argument("--dx", default="4e-3,2e-3", help="defaults: the resolutions [m], comma-separated")
     ap.add_argument("--scenes", default="exp6,exp28,exp29", help="defaults: which of exp6 (with its gas-only "
-                    "run), exp28, exp29")
+                    "run), gas (the gas-only run alone), exp28, exp29")
     ap.add_argument("--choices", default=None, help="choices: which tags (comma-separated; default all)")
     ap.add_argument("--reanalyse", action="store_true", help="recompute the numbers from the saved records")
     a = ap.parse_args(argv)
