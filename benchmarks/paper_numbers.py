@@ -54,7 +54,7 @@ import time
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 
-T_LONG, T_SHORT, T_BURN = 40e-3, 14e-3, 25e-3
+T_LONG, T_SHORT, T_BURN, T_IGN = 40e-3, 14e-3, 25e-3, 10e-3
 
 #: (tag, overrides, also exp28/29) -- one choice at a time against the defaults (docs/physics.md §10)
 CHOICES = (
@@ -186,6 +186,13 @@ def part_defaults(C, out, save, dxs=(4e-3, 2e-3), scenes=("exp6", "exp28", "exp2
             row["exp6"] = dict(_numbers(inert, w), measured=_stamp(C))
             C.log(f"defaults {key} exp6: {row['exp6']}")
             inert = inert.records
+            save()
+        if "exp6_10ms" in scenes:  # the ignition numbers alone (they come before 10 ms): a shorter run
+            o = _over(T_IGN, dx, per_ms)
+            r, w = _run("exp6_inert", o)
+            _keep(r, f"defaults_{key}_exp6to10ms", "exp6_inert", o)
+            row["exp6to10ms"] = dict(_numbers(r, w), measured=_stamp(C))
+            C.log(f"defaults {key} exp6 to 10 ms: {row['exp6to10ms']}")
             save()
         if "exp6" in scenes or "gas" in scenes:  # "gas" alone: the inert records from an earlier process
             import numpy as np
@@ -328,7 +335,7 @@ def main(argv=None):
     ap.add_argument("--parts", default="defaults,choices,burn")
     ap.add_argument("--dx", default="4e-3,2e-3", help="defaults: the resolutions [m], comma-separated")
     ap.add_argument("--scenes", default="exp6,exp28,exp29", help="defaults: which of exp6 (with its gas-only "
-                    "run), gas (the gas-only run alone), exp28, exp29")
+                    "run), gas (the gas-only run alone), exp6_10ms (exp6 to 10 ms: the ignition numbers only), exp28, exp29")
     ap.add_argument("--choices", default=None, help="choices: which tags (comma-separated; default all)")
     ap.add_argument("--reanalyse", action="store_true", help="recompute the numbers from the saved records")
     a = ap.parse_args(argv)
