@@ -6,10 +6,13 @@ The five numbers (Omang, Hauge & Trulsen 2023, sec. 4.2 and Table 3), all from i
 (``diffsph.host.ignition.estimate``):
 
 * ``T_slip_K``: exp 6's max T_d at the second relative-velocity peak (the paper: 718 K; the observed
-  ignition time "coincides with this second relative velocity peak"), read at the peak's maximum;
-  ``T_slip_range_K`` its range over the peak (where the smoothed slip stands above half its prominence);
-* ``T_step4_K``: max T_d at the steepest point of the fourth rise of max T_g (the paper: "the ignition
-  occurs as the fourth temperature rise is observed");
+  ignition time "coincides with this second relative velocity peak"), read at the peak's onset
+  (``diffsph.host.ignition``'s default reading; ``T_slip_at_max_K`` at the slip maximum, the reading
+  before); ``T_slip_range_K`` its range over the peak (where the smoothed slip stands above half its
+  prominence);
+* ``T_step4_K``: max T_d at the onset of the fourth rise of max T_g (the paper: "the ignition occurs as
+  the fourth temperature rise is observed"; ``T_step4_steepest_K`` at its steepest point, the reading
+  before);
 * exp 28 / exp 29's ``T_slip_K`` and ``T_step4_K`` (Table 3 tests 5-7: 792 / 800 K);
 * ``t_above_ms``: when max T_d rises above max T_g for the rest of the run (the paper's Fig. 4: 15.3 ms);
 * ``slip2_m_s``: the second relative-velocity peak (the paper: "as high as 200 m/s").
@@ -134,18 +137,21 @@ def _from_records(records, cfg, finite):
     if n < 3:
         return out
     e = estimate(rec, cfg)
+    alt = estimate(rec, cfg, step_point="steepest", slip_point="peak")  # the readings used before
     tr = e["t_reflection_s"]
     out["t_reflection_ms"] = None if tr is None else 1e3 * tr
     ms = lambda v: None if v is None else 1e3 * v  # noqa: E731
     fp, fs = e["from_slip_peak"], e["from_steps"]
     if fp is not None:
-        out.update(T_slip_K=fp["T_ign_K"], T_slip_range_K=fp["T_range_K"], slip2_m_s=fp["dv_m_s"], t_slip_ms=ms(fp["t"]),
+        out.update(T_slip_K=fp["T_ign_K"], T_slip_at_max_K=alt["from_slip_peak"]["T_ign_K"], t_slip_onset_ms=ms(fp["t_read"]),
+                   T_slip_range_K=fp["T_range_K"], slip2_m_s=fp["dv_m_s"], t_slip_ms=ms(fp["t"]),
                    t_slip_after_reflection_ms=ms(fp["t_after_reflection"]), slip2_extent_ms=[ms(fp["t_start"]),
                                                                                             ms(fp["t_end"])])
     out["slip_peaks_m_s"] = [p["dv_m_s"] for p in e["slip_peaks"]]
     out["slip_peak_times_ms"] = [ms(p["t"]) for p in e["slip_peaks"]]
     if fs is not None:
-        out.update(T_step4_K=fs["T_ign_K"], T_step4_range_K=fs["T_range_K"], t_step4_ms=ms(fs["t_mid"]),
+        out.update(T_step4_K=fs["T_ign_K"], T_step4_steepest_K=alt["from_steps"]["T_ign_K"],
+                   t_step4_onset_ms=ms(fs["t_read"]), T_step4_range_K=fs["T_range_K"], t_step4_ms=ms(fs["t_mid"]),
                    t_step4_after_reflection_ms=ms(fs["t_mid_after_reflection"]))
     out["step_times_ms"] = [ms(st["t_mid"]) for st in e["steps"]]
     out["t_above_ms"] = ms(e["particle_above_gas_s"])

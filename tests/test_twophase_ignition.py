@@ -41,9 +41,18 @@ def test_particle_temperature_within_the_fourth_step_and_at_an_observed_time():
     t, Tg = _staircase([0.05e-3, 5.5e-3, 7.1e-3, 7.96e-3], [300, 300, 190, 57])
     Td = 300.0 + 60e3 * np.clip(t - 5.4e-3, 0, None)  # a particle temperature ramp, 60 K/ms
     rec = {"t": t, "max_Tg": Tg, "max_Td": Td}
-    st = temperature_at_step(rec, gas_temperature_steps(t, Tg), 4)
-    assert st["T_ign_K"] == pytest.approx(300.0 + 60e3 * (7.96e-3 - 5.4e-3), abs=1.0)
-    assert st["T_range_K"][0] < st["T_ign_K"] < st["T_range_K"][1]
+    steps = gas_temperature_steps(t, Tg)
+    # default: read at the step's onset (the paper's "as the fourth temperature rise is observed")
+    st = temperature_at_step(rec, steps, 4)
+    assert st["point"] == "onset" and st["t_read"] == st["t_start"] < 7.96e-3
+    assert st["T_ign_K"] == pytest.approx(300.0 + 60e3 * (st["t_start"] - 5.4e-3), abs=1e-6)
+    assert st["T_ign_K"] == pytest.approx(st["T_range_K"][0], abs=0.2)  # the ramp's lowest point in the step
+    # at the steepest rise: the tanh step's centre
+    sp = temperature_at_step(rec, steps, 4, point="steepest")
+    assert sp["T_ign_K"] == pytest.approx(300.0 + 60e3 * (7.96e-3 - 5.4e-3), abs=1.0)
+    assert sp["T_range_K"][0] < sp["T_ign_K"] < sp["T_range_K"][1]
+    with pytest.raises(ValueError, match="step_point"):
+        temperature_at_step(rec, steps, 4, point="middle")
     assert temperature_at_time(rec, 6.4e-3) == pytest.approx(360.0)
     with pytest.raises(ValueError):
         temperature_at_time(rec, 11e-3)
@@ -94,11 +103,15 @@ def test_relative_velocity_peaks_of_a_synthetic_history_are_found_by_prominence(
     p2 = relative_velocity_peaks(t2, dv2)
     assert len(p2) == 3 and 7.84e-3 <= p2[1]["t"] <= 7.97e-3
     assert p2[1]["t_start"] == pytest.approx(7.85e-3, abs=15e-6) and p2[1]["t_end"] == pytest.approx(7.96e-3, abs=15e-6)
-    # the particle temperature at the second peak is read at its time, with its range over the peak
+    # the particle temperature at the second peak is read at its onset (default) or its maximum, with
+    # its range over the peak
     Td = 300.0 + 60e3 * np.clip(t - 5.4e-3, 0, None)
     e = temperature_at_slip_peak({"t": t, "max_Td": Td}, peaks)
-    assert e["T_ign_K"] == pytest.approx(300.0 + 60e3 * (second["t"] - 5.4e-3), abs=0.1)
-    assert e["T_range_K"][0] <= e["T_ign_K"] <= e["T_range_K"][1]
+    assert e["point"] == "onset" and e["t_read"] == second["t_start"]
+    assert e["T_ign_K"] == pytest.approx(300.0 + 60e3 * (second["t_start"] - 5.4e-3), abs=0.1)
+    em = temperature_at_slip_peak({"t": t, "max_Td": Td}, peaks, point="peak")
+    assert em["T_ign_K"] == pytest.approx(300.0 + 60e3 * (second["t"] - 5.4e-3), abs=0.1)
+    assert e["T_range_K"][0] - 1e-6 <= e["T_ign_K"] <= em["T_ign_K"] <= e["T_range_K"][1]
     assert temperature_at_slip_peak({"t": t, "max_Td": Td}, peaks[:1]) is None
 
 

@@ -1,7 +1,7 @@
 """``diffsph ignition``: the paper's ignition-temperature estimate from an inert run (section 4.2).
 
     diffsph ignition SCENE [--set section.key=value]... [--observed-time T] [--step N] [--peak N]
-                     [--json] [--plot FILE.png]
+                     [--step-point onset|steepest] [--slip-point onset|peak] [--json] [--plot FILE.png]
 
 runs SCENE as an *inert* two-phase tube (``burn.model`` is forced to ``none``; the scene must have a
 cloud) and prints (s) the maximum particle temperature at the second relative-velocity peak (the
@@ -9,7 +9,9 @@ paper's stand-in for the observed ignition time; ``--peak N`` another), (b) the 
 gas temperature curve with the particle temperature within step N (the paper: the 4th), (a) with
 ``--observed-time T`` (seconds after the incident shock's reflection at the end wall, the experiments'
 reference) the maximum particle temperature at that time, and when max T_d rises above max T_g for
-good. ``--plot`` draws the Fig. 4/5-style figure with the three marked (:mod:`diffsph.plots.ignition`).
+good. The step and the peak are read at their onset by default (the paper's "as the fourth temperature
+rise is observed"; :mod:`diffsph.host.ignition`), ``--step-point steepest`` / ``--slip-point peak``
+read them at the steepest rise / the slip maximum instead. ``--plot`` draws the Fig. 4/5-style figure with the three marked (:mod:`diffsph.plots.ignition`).
 Times are printed on both clocks: after the membrane's rupture (the run's, the paper's Fig. 4) and
 after the reflection. Exit codes as ``diffsph run`` (0 ok, 2 user error, 3 a run that went bad).
 
@@ -21,7 +23,7 @@ from ..base.errors import ConfigError
 from ..base.text import dumps
 from ..host.api import run as run_scene
 from ..host.cost import estimate_run
-from ..host.ignition import estimate
+from ..host.ignition import SLIP_POINT, SLIP_POINTS, STEP_POINT, STEP_POINTS, estimate
 from ..scenes import build, load_scene
 from .common import Watch, add_progress, add_set, announce, check_out, progress_setting, write
 
@@ -37,6 +39,11 @@ def add_arguments(p) -> None:
                    help="which rise of the maximum gas temperature marks ignition (default 4, the paper's)")
     p.add_argument("--peak", type=int, default=2, metavar="N",
                    help="which relative-velocity peak stands in for the observed ignition time (default 2, the paper's)")
+    p.add_argument("--step-point", choices=sorted(STEP_POINTS), default=STEP_POINT,
+                   help="where the step is read: its onset (default; the paper's 'as the rise is observed') or its "
+                        "steepest rise")
+    p.add_argument("--slip-point", choices=sorted(SLIP_POINTS), default=SLIP_POINT,
+                   help="where the relative-velocity peak is read: its onset (default) or its maximum")
     p.add_argument("--json", action="store_true", help="print the estimate as JSON on stdout")
     add_progress(p)
     p.add_argument("--plot", metavar="FILE.png", help="draw the Fig. 4/5-style figure with the estimates marked")
@@ -70,7 +77,8 @@ def run(args) -> int:
     announce(what, est)
     res = run_scene(cfg, progress=progress_setting(args), check=True, setup=setup, watch=Watch(what, est))
     try:
-        e = estimate(res.records, cfg, observed_time_s=args.observed_time, step=args.step, slip_peak=args.peak)
+        e = estimate(res.records, cfg, observed_time_s=args.observed_time, step=args.step, slip_peak=args.peak,
+                     step_point=args.step_point, slip_point=args.slip_point)
     except ValueError as err:
         raise ConfigError(f"ignition: {err}") from None
     e["scene"] = cfg["scene"]["name"]
@@ -103,13 +111,17 @@ def run(args) -> int:
     if fp is None:
         out(f"  (fewer than {args.peak} relative-velocity peaks: no estimate from them; run longer?)\n")
     else:
-        out(f"T_ign at relative-velocity peak {args.peak}: {fp['T_ign_K']:.1f} K (max particle temperature at "
-            f"{_fmt_ms(fp['t']).strip()} after rupture; {fp['T_range_K'][0]:.1f}-{fp['T_range_K'][1]:.1f} K over the peak)\n")
+        where = "its onset" if fp["point"] == "onset" else "its maximum"
+        out(f"T_ign at relative-velocity peak {args.peak}: {fp['T_ign_K']:.1f} K (max particle temperature at {where}, "
+            f"{_fmt_ms(fp['t_read']).strip()} after rupture; {fp['T_range_K'][0]:.1f}-{fp['T_range_K'][1]:.1f} K over "
+            f"the peak)\n")
     fs = e["from_steps"]
     if fs is None:
         out(f"  (fewer than {args.step} steps: no estimate from the steps; run longer?)\n")
     else:
-        out(f"T_ign from step {args.step}: {fs['T_ign_K']:.1f} K (max particle temperature at its steepest rise; "
+        where = "its onset" if fs["point"] == "onset" else "its steepest rise"
+        out(f"T_ign from step {args.step}: {fs['T_ign_K']:.1f} K (max particle temperature at {where}, "
+            f"{_fmt_ms(fs['t_read']).strip()} after rupture; "
             f"{fs['T_range_K'][0]:.1f}-{fs['T_range_K'][1]:.1f} K over the step)\n")
     fo = e["from_observation"]
     if fo is not None:

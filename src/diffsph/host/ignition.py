@@ -25,15 +25,28 @@ unsmoothed curve) and its peaks are found by prominence (``scipy.signal.find_pea
 when it stands ``slip_prominence_fraction`` of the largest slip, and at least ``slip_min_prominence``
 m/s, above the higher of its two bases. Each peak carries the extent where the smoothed curve is above
 half its prominence (``t_start``, ``t_end``), the unsmoothed maximum within it and its time (``t``,
-``dv_m_s``). T_d at a peak is max_Td at that time, with its range over the extent.
+``dv_m_s``). T_d at a peak is max_Td at the peak's onset ``t_start`` (``slip_point = "onset"``, the
+default) or at its maximum ``t`` (``"peak"``), with its range over the extent; ``t_read`` says which.
+
+Where on a peak or a step the temperature is read (``slip_point``, ``step_point``; default ``"onset"``
+for both): the paper places the experimental ignition time "as the fourth temperature rise is
+observed" (Fig. 4) and "when the second rise of the maximum relative temperature is observed" (Fig.
+5b), which "coincides with the second peak of both maximum relative velocity and maximum relative
+temperature": the onset of the rise. The reading matters because the particles heat fastest exactly
+there: the second slip peak is the shock from the reflected-shock/contact interaction crossing the
+cloud, and max_Td climbs 400-500 K/ms while it does (exp 6: +20-45 K between the onset and the slip
+maximum, +40 K between the onset and the steepest point of the fourth step; docs/physics.md §10.1).
+The onsets are also the resolution-robust points (the maximum of the slip moves within the crossing
+with dx; the onset does not). ``"peak"`` / ``"steepest"`` give the readings used before.
 
 Step detection: max_Tg is resampled on a uniform time grid, smoothed with a Gaussian of width
 ``smooth_s`` and differentiated; a step is a contiguous interval where the smoothed rise rate exceeds
 ``rate_fraction`` of its largest value; rises closer than ``merge_s`` are one step (a wave and its
 immediate echoes, e.g. the reflection and the wall's start-up bump), and a step must raise the
-(unsmoothed) curve by at least ``min_rise_K`` and ``min_rise_fraction`` of the curve's range. Each step carries its start, end and the time of its
-steepest rise (``t_mid``), all absolute and relative to the reflection. The particle temperature
-"within the step" is reported at ``t_mid`` with the range over [start, end].
+(unsmoothed) curve by at least ``min_rise_K`` and ``min_rise_fraction`` of the curve's range. Each step
+carries its start, end and the time of its steepest rise (``t_mid``), all absolute and relative to the
+reflection. The particle temperature "within the step" is reported at its start (``step_point =
+"onset"``, default) or at ``t_mid`` (``"steepest"``), with the range over [start, end].
 
 Everything here reads only ``records`` (t, max_Tg, max_Td, max_dv, p_sensors) and the config: cheap,
 host-side NumPy (and SciPy's peak finder).
@@ -56,6 +69,11 @@ SLIP_SMOOTH_S = 10e-6
 SLIP_PROMINENCE_FRACTION = 0.1
 SLIP_MIN_PROMINENCE = 10.0
 SLIP_PEAK = 2  # the paper's: the second relative-velocity peak
+#: where a step / a slip peak is read (module docstring): the rise's onset, the paper's "as the rise is observed"
+STEP_POINTS = {"onset": "t_start", "steepest": "t_mid"}
+SLIP_POINTS = {"onset": "t_start", "peak": "t"}
+STEP_POINT = "onset"
+SLIP_POINT = "onset"
 
 
 def reflection_time(records, cfg) -> float | None:
@@ -120,8 +138,17 @@ def gas_temperature_steps(t, T, smooth_s=SMOOTH_S, rate_fraction=RATE_FRACTION, 
     return steps
 
 
-def temperature_at_step(records, steps, n=STEP) -> dict | None:
-    """max_Td within the n-th step (1-based): at its steepest rise, and its range over the step."""
+def _point(point, table, what):
+    if point not in table:
+        raise ValueError(f"{what} must be one of {sorted(table)}, not {point!r}")
+    return table[point]
+
+
+def temperature_at_step(records, steps, n=STEP, point=STEP_POINT) -> dict | None:
+    """max_Td within the n-th step (1-based): at its onset (``point="onset"``, its ``t_start``) or its
+    steepest rise (``"steepest"``, ``t_mid``), and its range over the step; ``t_read`` [s] is the time
+    read, ``point`` the reading."""
+    key = _point(point, STEP_POINTS, "step_point")
     if len(steps) < n:
         return None
     st = steps[n - 1]
@@ -130,7 +157,8 @@ def temperature_at_step(records, steps, n=STEP) -> dict | None:
     sel = (t >= st["t_start"]) & (t <= st["t_end"])
     lo = float(np.min(Td[sel])) if sel.any() else temperature_at_time(records, st["t_start"])
     hi = float(np.max(Td[sel])) if sel.any() else temperature_at_time(records, st["t_end"])
-    return dict(step=n, T_ign_K=temperature_at_time(records, st["t_mid"]), T_range_K=[lo, hi], **st)
+    return dict(step=n, point=point, t_read=st[key], T_ign_K=temperature_at_time(records, st[key]),
+                T_range_K=[lo, hi], **st)
 
 
 def relative_velocity_peaks(t, dv, slip_smooth_s=SLIP_SMOOTH_S, slip_prominence_fraction=SLIP_PROMINENCE_FRACTION,
@@ -164,9 +192,11 @@ def relative_velocity_peaks(t, dv, slip_smooth_s=SLIP_SMOOTH_S, slip_prominence_
     return peaks
 
 
-def temperature_at_slip_peak(records, peaks, n=SLIP_PEAK) -> dict | None:
-    """max_Td at the n-th relative-velocity peak (1-based; the paper's: the 2nd), with its range over the
-    peak's extent, or None when there are fewer peaks."""
+def temperature_at_slip_peak(records, peaks, n=SLIP_PEAK, point=SLIP_POINT) -> dict | None:
+    """max_Td at the n-th relative-velocity peak (1-based; the paper's: the 2nd), read at the peak's onset
+    (``point="onset"``, its ``t_start``) or its maximum (``"peak"``, ``t``), with its range over the
+    peak's extent, or None when there are fewer peaks; ``t_read`` [s] is the time read."""
+    key = _point(point, SLIP_POINTS, "slip_point")
     if len(peaks) < n:
         return None
     pk = peaks[n - 1]
@@ -174,7 +204,8 @@ def temperature_at_slip_peak(records, peaks, n=SLIP_PEAK) -> dict | None:
     Td = np.asarray(records["max_Td"], float)
     sel = (t >= pk["t_start"]) & (t <= pk["t_end"])
     rng = [float(np.min(Td[sel])), float(np.max(Td[sel]))] if sel.any() else [temperature_at_time(records, pk["t"])] * 2
-    return dict(peak=n, T_ign_K=temperature_at_time(records, pk["t"]), T_range_K=rng, **pk)
+    return dict(peak=n, point=point, t_read=pk[key], T_ign_K=temperature_at_time(records, pk[key]), T_range_K=rng,
+                **pk)
 
 
 def particle_above_gas_time(records) -> float | None:
@@ -192,14 +223,16 @@ def particle_above_gas_time(records) -> float | None:
     return float(t[i] + (t[i + 1] - t[i]) * (0.0 - d[i]) / (d[i + 1] - d[i]))
 
 
-def estimate(records, cfg, observed_time_s=None, step=STEP, slip_peak=SLIP_PEAK, **detector) -> dict:
+def estimate(records, cfg, observed_time_s=None, step=STEP, slip_peak=SLIP_PEAK, step_point=STEP_POINT,
+             slip_point=SLIP_POINT, **detector) -> dict:
     """Both estimates of section 4.2 from an inert run's records.
 
     ``observed_time_s``: observed ignition time relative to the reflection [s] (None: only (b)).
     Returns ``t_reflection_s``, ``steps`` (with times relative to the reflection added), ``from_steps``
     (estimate (b), or None if fewer than ``step`` steps were found), ``slip_peaks`` and
     ``from_slip_peak`` (estimate (s), None without the ``slip_peak``-th peak or a ``max_dv`` record),
-    ``particle_above_gas_s`` (:func:`particle_above_gas_time`) and ``from_observation`` (a). The
+    ``particle_above_gas_s`` (:func:`particle_above_gas_time`) and ``from_observation`` (a);
+    ``step_point`` / ``slip_point``: where (b) / (s) are read (module docstring). The
     detectors' settings: ``smooth_s``, ``rate_fraction``, ... (steps) and ``slip_smooth_s``,
     ``slip_prominence_fraction``, ``slip_min_prominence`` (slip peaks)."""
     slip_keys = ("slip_smooth_s", "slip_prominence_fraction", "slip_min_prominence")
@@ -213,9 +246,10 @@ def estimate(records, cfg, observed_time_s=None, step=STEP, slip_peak=SLIP_PEAK,
     peaks = relative_velocity_peaks(records["t"], records["max_dv"], **slip_kw) if "max_dv" in records else []
     for pk in peaks:
         pk["t_after_reflection"] = rel(pk["t"])
+        pk["t_start_after_reflection"] = rel(pk["t_start"])
     above = particle_above_gas_time(records) if "max_Td" in records else None
-    out = dict(t_reflection_s=t_ref, steps=steps, from_steps=temperature_at_step(records, steps, step),
-               slip_peaks=peaks, from_slip_peak=temperature_at_slip_peak(records, peaks, slip_peak),
+    out = dict(t_reflection_s=t_ref, steps=steps, from_steps=temperature_at_step(records, steps, step, step_point),
+               slip_peaks=peaks, from_slip_peak=temperature_at_slip_peak(records, peaks, slip_peak, slip_point),
                particle_above_gas_s=above, particle_above_gas_after_reflection_s=None if above is None else rel(above),
                from_observation=None)
     if observed_time_s is not None:

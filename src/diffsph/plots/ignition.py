@@ -14,8 +14,8 @@ from . import pyplot
 
 __all__ = ["plot_ignition"]
 
-_MARKS = (("from_slip_peak", "t", "tab:blue", "--", "second slip peak"),
-          ("from_steps", "t_mid", "tab:orange", "-.", "fourth max T_g step"),
+_MARKS = (("from_slip_peak", "t_read", "tab:blue", "--", "second slip peak"),
+          ("from_steps", "t_read", "tab:orange", "-.", "fourth max T_g step"),
           ("from_observation", "t_abs_s", "r", ":", "observed ignition time"))
 
 
@@ -44,7 +44,8 @@ def plot_ignition(records, est: dict, path, title: str = "") -> str:
         tm = e[tkey] * 1e3
         for ax in axes:
             ax.axvline(tm, color=color, ls=ls, lw=1.2)
-        a0.plot(tm, e["T_ign_K"], "o", color=color, ms=6, label=f"{label}: T_d = {e['T_ign_K']:.0f} K")
+        at = f" ({e['point']})" if "point" in e else ""
+        a0.plot(tm, e["T_ign_K"], "o", color=color, ms=6, label=f"{label}{at}: T_d = {e['T_ign_K']:.0f} K")
     if est.get("particle_above_gas_s") is not None:
         ta = est["particle_above_gas_s"] * 1e3
         a0.plot(ta, np.interp(ta, t, records["max_Td"]), "s", mfc="none", mec="g", ms=7,
