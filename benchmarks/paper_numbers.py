@@ -173,9 +173,13 @@ def _sensor_l1(gas, inert, names, t_max):
     return {n: float(np.sum(np.abs(pc[:, k] - pg[:, k])) / np.sum(np.abs(pg[:, k]))) for k, n in enumerate(names)}
 
 
+_GIT = []  # the revision this process started from (a later commit does not change the code it runs)
+
+
 def _stamp(C):
-    return dict(date=C.now_iso(), command=" ".join(["python"] + sys.argv), git=C.versions()["diffsph_git"],
-                loadavg=C.loadavg())
+    if not _GIT:
+        _GIT.append(C.versions()["diffsph_git"])
+    return dict(date=C.now_iso(), command=" ".join(["python"] + sys.argv), git=_GIT[0], loadavg=C.loadavg())
 
 
 def part_defaults(C, out, save, dxs=(4e-3, 2e-3), scenes=("exp6", "exp28", "exp29")):
@@ -345,6 +349,7 @@ def main(argv=None):
     ap.add_argument("--choices", default=None, help="choices: which tags (comma-separated; default all)")
     ap.add_argument("--reanalyse", action="store_true", help="recompute the numbers from the saved records")
     a = ap.parse_args(argv)
+    _stamp(C)
     path = os.path.join(HERE, "results", "paper_numbers.json")
     if a.reanalyse:
         reanalyse(C, path)
