@@ -300,15 +300,23 @@ def _complete(d):
 
 
 def reanalyse(C, path):
-    """Recompute every record-derived number of the results file from the saved records."""
+    """Recompute every record-derived number of the results file from the saved records (with the file
+    locked: run it when no measuring process is left, or they merge their own rows back in)."""
+    with open(path + ".lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        with open(path) as f:
+            d = json.load(f)
+        _reanalyse(C, d)
+        C.write_json(d, path)
+
+
+def _reanalyse(C, d):
     import glob
 
     import numpy as np
 
     from diffsph.scenes.load import load_scene
 
-    with open(path) as f:
-        d = json.load(f)
     rec_of = {}
     for fn in sorted(glob.glob(os.path.join(RECORDS, "*.npz"))):
         z = np.load(fn)
@@ -332,7 +340,6 @@ def reanalyse(C, path):
             cfg = load_scene("exp6", json.loads(str(g["_over"])))
             row["sensor_l1"] = _sensor_l1(g, i, cfg["sensors"]["names"], T_LONG)
     d["complete"] = _complete(d)
-    C.write_json(d, path)
 
 
 def main(argv=None):
