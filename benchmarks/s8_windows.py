@@ -13,8 +13,11 @@ reflection by under 1 us, so the windows compare levels, not a shifted front).
 (Nusselt law: Ranz-Marshall, conduction only Nu = 2; drag law: Schiller-Naumann, Gilbert; radiation
 off; drag dissipation split between the phases), to see whether any of them turns the sign.
 
-    python benchmarks/s8_windows.py              # ~5 min on 2 shared cores; writes results/s8_windows.json
-    python benchmarks/s8_windows.py --variants   # ~15 min
+    python benchmarks/s8_windows.py              # ~30 min on 2 shared cores; writes results/s8_windows.json
+    python benchmarks/s8_windows.py --variants   # ~1.5 h; writes results/s8_windows_variants.json
+
+(results/s8_windows_variants.json holds the 2026-12-14 variants run, to 9 ms, made before issue 15's
+physics: constant c_d, Lennard-Jones viscosity.)
 """
 from __future__ import annotations
 
@@ -75,7 +78,7 @@ def main(argv=None):
                p5_change={k: float(v.summary["p5_Pa"] / runs["gas"].summary["p5_Pa"] - 1.0)
                           for k, v in runs.items() if k != "gas"},
                cases={tag: over for tag, _, over in cases}, rows=rows)
-    C.write_json(out, os.path.join(HERE, "results", "s8_windows.json"))
+    C.write_json(out, os.path.join(HERE, "results", "s8_windows_variants.json" if a.variants else "s8_windows.json"))
     print("p5 at S8, cloud / gas - 1: " + ", ".join(f"{k} {100 * v:+.3f} %" for k, v in out["p5_change"].items()))
     return 0
 
