@@ -43,7 +43,8 @@ processes measuring different cases can run side by side; the file is locked whi
 ``complete`` is true once every case of every part is there. Each case also carries the date,
 command and git revision that measured it (``measured``). The records of every run are kept in
 results/paper_numbers_records/<part>_<key>_<case>.npz (not committed) so that ``--reanalyse``
-recomputes the numbers with the current ``diffsph.host.ignition`` definitions without a rerun.
+recomputes the numbers with the current ``diffsph.host.ignition`` definitions without a rerun (and
+draws results/paper_numbers_exp6_<dx>.png, the Fig. 4/5-style figure of exp 6's default runs).
 """
 from __future__ import annotations
 
@@ -333,6 +334,13 @@ def _reanalyse(C, d):
         records = {k: z[k] for k in z.files if not k.startswith("_")}
         row.update(_from_records(records, cfg, row["finite"]))
         row["reanalysed"] = C.now_iso()
+        if part == "defaults" and case == "exp6":  # the Fig. 4/5-style figure, the onsets marked
+            from diffsph.host.ignition import estimate
+            from diffsph.plots.ignition import plot_ignition
+
+            png = os.path.join(HERE, "results", f"paper_numbers_exp6_{key}.png")
+            plot_ignition(records, estimate(records, cfg), png, title=f"exp6_inert, {key}: inert run, ignition estimates")
+            row["figure"] = os.path.relpath(png, HERE)
         C.log(f"reanalysed {name}")
     for key, row in d.get("defaults", {}).items():
         g, i = rec_of.get(f"defaults_{key}_gas"), rec_of.get(f"defaults_{key}_exp6")
