@@ -232,14 +232,15 @@ def part_defaults(C, out, save, dxs=(4e-3, 2e-3), scenes=("exp6", "exp28", "exp2
             save()
 
 
-def part_choices(C, out, save, tags=None):
+def part_choices(C, out, save, tags=None, t_end=T_LONG, also=True):
     res = out.setdefault("choices", {})
     dx, per_ms = 4e-3, 400
     for tag, over, also_28_29 in CHOICES:
         if tags is not None and tag not in tags:
             continue
+        also_28_29 = also_28_29 and also
         row = res.setdefault(tag, {"overrides": over})
-        o = _over(T_LONG, dx, per_ms) + over
+        o = _over(t_end, dx, per_ms) + over
         r, w = _run("exp6_inert", o)
         _keep(r, f"choices_{tag}_exp6", "exp6_inert", o)
         row["exp6"] = dict(_numbers(r, w), measured=_stamp(C))
@@ -362,6 +363,9 @@ def main(argv=None):
     ap.add_argument("--scenes", default="exp6,exp28,exp29", help="defaults: which of exp6 (with its gas-only "
                     "run), gas (the gas-only run alone), exp6_10ms (exp6 to 10 ms: the ignition numbers only), exp28, exp29")
     ap.add_argument("--choices", default=None, help="choices: which tags (comma-separated; default all)")
+    ap.add_argument("--choices-t-end", type=float, default=T_LONG, help="choices: exp6's run length [s] (10e-3 gives "
+                    "the ignition numbers without t_above)")
+    ap.add_argument("--choices-exp6-only", action="store_true", help="choices: not exp28/29")
     ap.add_argument("--reanalyse", action="store_true", help="recompute the numbers from the saved records")
     a = ap.parse_args(argv)
     _stamp(C)
@@ -387,7 +391,8 @@ def main(argv=None):
 
     parts = {"defaults": lambda: part_defaults(C, out, save, tuple(float(x) for x in a.dx.split(",")),
                                                tuple(a.scenes.split(","))),
-             "choices": lambda: part_choices(C, out, save, None if a.choices is None else set(a.choices.split(","))),
+             "choices": lambda: part_choices(C, out, save, None if a.choices is None else set(a.choices.split(",")),
+                                             a.choices_t_end, not a.choices_exp6_only),
              "burn": lambda: part_burn(C, out, save)}
     for p in a.parts.split(","):
         parts[p]()
