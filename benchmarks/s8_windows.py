@@ -15,12 +15,14 @@ off; drag dissipation split between the phases), to see whether any of them turn
 
     python benchmarks/s8_windows.py              # ~30 min on 2 shared cores; writes results/s8_windows.json
     python benchmarks/s8_windows.py --variants   # ~1.5 h; writes results/s8_windows_variants.json
+    python benchmarks/s8_windows.py --records dx2mm   # seconds: from paper_numbers.py's kept 40 ms records
 
 (results/s8_windows_variants.json holds the 2026-12-14 variants run, to 9 ms, made before issue 15's
 physics: constant c_d, Lennard-Jones viscosity.)
 """
 from __future__ import annotations
 
+import json
 import os
 import sys
 
@@ -47,9 +49,14 @@ def main(argv=None):
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--variants", action="store_true", help="also the open modelling choices, one at a time")
+    ap.add_argument("--records", metavar="DX", help="no runs: the windows of paper_numbers.py's kept gas-only and "
+                    "inert exp6 records at that resolution (e.g. dx2mm; 40 ms, 2.5/1.25 us records); writes "
+                    "results/s8_windows_<DX>.json")
     a = ap.parse_args(argv)
     jax.config.update("jax_enable_x64", True)
     import _common as C
+    if a.records:
+        return from_records(C, a.records)
     import bench_verify as BV
 
     t_end, dx = 40e-3, 4e-3
@@ -63,15 +70,9 @@ def main(argv=None):
     t = np.asarray(runs["gas"].records["t"])
     tr = float(runs["gas"].summary["t_reflection_s"])
     p8 = {k: np.asarray(v.records["p_sensors"])[:, -1] for k, v in runs.items()}
-    rows = []
-    for a, b in WINDOWS_MS:
-        m = (t > tr + a * 1e-3) & (t < tr + b * 1e-3)
-        row = dict(window_ms=[a, b], n=int(m.sum()))
-        for k in p8:
-            if k != "gas":
-                row[k] = float(p8[k][m].mean() / p8["gas"][m].mean() - 1.0) if m.any() else None
-        rows.append(row)
-        print(f"S8 {a:.2f}-{b:.2f} ms after reflection: " + ", ".join(
+    rows = windows(t, tr, p8)
+    for row in rows:
+        print(f"S8 {row['window_ms'][0]:.2f}-{row['window_ms'][1]:.2f} ms after reflection: " + ", ".join(
             f"{k} {100 * row[k]:+.3f} %" for k in p8 if k != "gas"))
     out = dict(C.header(False), benchmark="s8_windows", definitions=__doc__, dx=dx, t_end=t_end,
                t_reflection_gas_s=tr, t_reflection_inert_s=float(runs["inert"].summary["t_reflection_s"]),
@@ -80,6 +81,45 @@ def main(argv=None):
                cases={tag: over for tag, _, over in cases}, rows=rows)
     C.write_json(out, os.path.join(HERE, "results", "s8_windows_variants.json" if a.variants else "s8_windows.json"))
     print("p5 at S8, cloud / gas - 1: " + ", ".join(f"{k} {100 * v:+.3f} %" for k, v in out["p5_change"].items()))
+    return 0
+
+
+def windows(t, tr, p8):
+    """Mean S8 change, case / gas - 1, per window of WINDOWS_MS after the gas-only reflection ``tr``."""
+    rows = []
+    for a, b in WINDOWS_MS:
+        m = (t > tr + a * 1e-3) & (t < tr + b * 1e-3)
+        row = dict(window_ms=[a, b], n=int(m.sum()))
+        for k in p8:
+            if k != "gas":
+                row[k] = float(p8[k][m].mean() / p8["gas"][m].mean() - 1.0) if m.any() else None
+        rows.append(row)
+    return rows
+
+
+def from_records(C, key):
+    import numpy as np
+
+    from diffsph.host.measure import reflection_time
+    from diffsph.scenes.load import load_scene
+
+    rd = os.path.join(HERE, "results", "paper_numbers_records")
+    z = {k: np.load(os.path.join(rd, f"defaults_{key}_{c}.npz")) for k, c in (("gas", "gas"), ("inert", "exp6"))}
+    t = z["gas"]["t"]
+    assert np.allclose(t, z["inert"]["t"])
+    cfg = {k: load_scene(str(v["_scene"]), json.loads(str(v["_over"]))) for k, v in z.items()}
+    tr = {k: float(reflection_time(v["t"], v["p_sensors"], cfg[k], shock_x=v["shock_x"])) for k, v in z.items()}
+    p8 = {k: np.asarray(v["p_sensors"])[:, -1] for k, v in z.items()}
+    rows = windows(t, tr["gas"], p8)
+    for row in rows:
+        print(f"S8 {row['window_ms'][0]:.2f}-{row['window_ms'][1]:.2f} ms after reflection: inert {100 * row['inert']:+.3f} %")
+    m = (t > tr["gas"] + 0.1e-3) & (t < tr["gas"] + 1.1e-3)  # the p5 plateau of host.measure
+    out = dict(C.header(False), benchmark="s8_windows", definitions=__doc__, dx=float(cfg["gas"]["numerics"]["dx"]),
+               t_end=float(t[-1]), source=f"paper_numbers_records/defaults_{key}_{{gas,exp6}}.npz",
+               t_reflection_gas_s=tr["gas"], t_reflection_inert_s=tr["inert"],
+               p5_change={"inert": float(p8["inert"][m].mean() / p8["gas"][m].mean() - 1.0)},
+               cases={"gas": [], "inert": []}, rows=rows)
+    C.write_json(out, os.path.join(HERE, "results", f"s8_windows_{key}.json"))
     return 0
 
 
