@@ -753,7 +753,8 @@ def _sensor_diagnostics(resdir):
             md += ["Mean lab speed of the reflected wave between sensors (gas alone): " + ", ".join(
                 f"{x['between'][0]}→{x['between'][1]} {x['speed_m_s']:.0f} m/s" for x in sp)
                 + f" (ideal {A['runs'][0].get('ideal_reflected_speed_m_s', 0):.0f} m/s).", ""]
-    for name, pre in (("s8_windows.json", "s8-"), ("s8_windows_variants.json", "s8-variants-")):
+    for name, pre in (("s8_windows.json", "s8-"), ("s8_windows_dx2mm.json", "s8-dx2mm-"),
+                      ("s8_windows_variants.json", "s8-variants-")):
         md += _s8_section(load(os.path.join(resdir, name)), pre)
     return md
 
@@ -764,7 +765,7 @@ def _s8_section(W, pre):
         tags = [k for k in W["rows"][0] if k not in ("window_ms", "n")]
         md += [f"### S8 with the cloud, window by window, per modelling choice, to {1e3 * W.get('t_end', 0):g} ms "
                f"(`{W.get('command')}`, {W.get('date')}; not re-run by this command)", "",
-               "Mean S8 pressure, cloud / gas − 1, in windows after the gas-only reflection (dx = 4 mm); the variants "
+               f"Mean S8 pressure, cloud / gas − 1, in windows after the gas-only reflection (dx = {1e3 * W.get('dx', 0):g} mm); the variants "
                "change one setting of exp6_inert each (`benchmarks/s8_windows.py`):", "",
                table(["id", "variant"] + [f"{a:g}–{b:g} ms" for a, b in (r["window_ms"] for r in W["rows"])] + ["p5 plateau"],
                      [[anchor(f"{pre}{t.replace('_', '-')}"), t] + [pct(r.get(t)) for r in W["rows"]]
