@@ -232,7 +232,7 @@ def part_defaults(C, out, save, dxs=(4e-3, 2e-3), scenes=("exp6", "exp28", "exp2
             save()
 
 
-def part_choices(C, out, save, tags=None, t_end=T_LONG, also=True):
+def part_choices(C, out, save, tags=None, t_end=T_LONG, also=True, scenes=("exp6", "exp28", "exp29")):
     res = out.setdefault("choices", {})
     dx, per_ms = 4e-3, 400
     for tag, over, also_28_29 in CHOICES:
@@ -241,13 +241,14 @@ def part_choices(C, out, save, tags=None, t_end=T_LONG, also=True):
         also_28_29 = also_28_29 and also
         row = res.setdefault(tag, {"overrides": over})
         o = _over(t_end, dx, per_ms) + over
-        r, w = _run("exp6_inert", o)
-        _keep(r, f"choices_{tag}_exp6", "exp6_inert", o)
-        row["exp6"] = dict(_numbers(r, w), measured=_stamp(C))
-        C.log(f"choice {tag} exp6: {row['exp6']}")
-        save()
+        if "exp6" in scenes:
+            r, w = _run("exp6_inert", o)
+            _keep(r, f"choices_{tag}_exp6", "exp6_inert", o)
+            row["exp6"] = dict(_numbers(r, w), measured=_stamp(C))
+            C.log(f"choice {tag} exp6: {row['exp6']}")
+            save()
         if also_28_29:
-            for scene in ("exp28_inert", "exp29_inert"):
+            for scene in [f"{n}_inert" for n in ("exp28", "exp29") if n in scenes]:
                 o = _over(T_SHORT, dx, per_ms) + over
                 r, w = _run(scene, o)
                 _keep(r, f"choices_{tag}_{scene.split('_')[0]}", scene, o)
@@ -366,6 +367,7 @@ def main(argv=None):
     ap.add_argument("--choices-t-end", type=float, default=T_LONG, help="choices: exp6's run length [s] (10e-3 gives "
                     "the ignition numbers without t_above)")
     ap.add_argument("--choices-exp6-only", action="store_true", help="choices: not exp28/29")
+    ap.add_argument("--choices-scenes", default="exp6,exp28,exp29", help="choices: which of exp6, exp28, exp29")
     ap.add_argument("--reanalyse", action="store_true", help="recompute the numbers from the saved records")
     a = ap.parse_args(argv)
     _stamp(C)
@@ -392,7 +394,8 @@ def main(argv=None):
     parts = {"defaults": lambda: part_defaults(C, out, save, tuple(float(x) for x in a.dx.split(",")),
                                                tuple(a.scenes.split(","))),
              "choices": lambda: part_choices(C, out, save, None if a.choices is None else set(a.choices.split(",")),
-                                             a.choices_t_end, not a.choices_exp6_only),
+                                             a.choices_t_end, not a.choices_exp6_only,
+                                             tuple(a.choices_scenes.split(","))),
              "burn": lambda: part_burn(C, out, save)}
     for p in a.parts.split(","):
         parts[p]()
