@@ -6,10 +6,13 @@ The five numbers (Omang, Hauge & Trulsen 2023, sec. 4.2 and Table 3), all from i
 (``diffsph.host.ignition.estimate``):
 
 * ``T_slip_K``: exp 6's max T_d at the second relative-velocity peak (the paper: 718 K; the observed
-  ignition time "coincides with this second relative velocity peak"), read at the peak's maximum;
-  ``T_slip_range_K`` its range over the peak (where the smoothed slip stands above half its prominence);
-* ``T_step4_K``: max T_d at the steepest point of the fourth rise of max T_g (the paper: "the ignition
-  occurs as the fourth temperature rise is observed");
+  ignition time "coincides with this second relative velocity peak"), read at the peak's onset
+  (``diffsph.host.ignition``'s default reading; ``T_slip_at_max_K`` at the slip maximum, the reading
+  before); ``T_slip_range_K`` its range over the peak (where the smoothed slip stands above half its
+  prominence);
+* ``T_step4_K``: max T_d at the onset of the fourth rise of max T_g (the paper: "the ignition occurs as
+  the fourth temperature rise is observed"; ``T_step4_steepest_K`` at its steepest point, the reading
+  before);
 * exp 28 / exp 29's ``T_slip_K`` and ``T_step4_K`` (Table 3 tests 5-7: 792 / 800 K);
 * ``t_above_ms``: when max T_d rises above max T_g for the rest of the run (the paper's Fig. 4: 15.3 ms);
 * ``slip2_m_s``: the second relative-velocity peak (the paper: "as high as 200 m/s").
@@ -32,12 +35,22 @@ Parts (``--parts``, all by default):
 
     python benchmarks/paper_numbers.py                 # ~2 h on 2 shared cores
     python benchmarks/paper_numbers.py --parts burn    # ~10 min
+    python benchmarks/paper_numbers.py --parts defaults --dx 2e-3 --scenes exp6      # one resolution, one group
+    python benchmarks/paper_numbers.py --reanalyse     # the numbers again from the saved records (seconds)
 
-Writes results/paper_numbers.json (after every case, with ``complete`` false until the end).
+Writes results/paper_numbers.json after every case, merged into what the file already holds (so
+processes measuring different cases can run side by side; the file is locked while it is written);
+``complete`` is true once every case of every part is there. Each case also carries the date,
+command and git revision that measured it (``measured``). The records of every run are kept in
+results/paper_numbers_records/<part>_<key>_<case>.npz (not committed) so that ``--reanalyse``
+recomputes the numbers with the current ``diffsph.host.ignition`` definitions without a rerun (and
+draws results/paper_numbers_exp6_<dx>.png, the Fig. 4/5-style figure of exp 6's default runs).
 """
 from __future__ import annotations
 
 import argparse
+import fcntl
+import json
 import os
 import sys
 import time
@@ -45,7 +58,7 @@ import time
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 
-T_LONG, T_SHORT, T_BURN = 40e-3, 14e-3, 25e-3
+T_LONG, T_SHORT, T_BURN, T_IGN = 40e-3, 14e-3, 25e-3, 10e-3
 
 #: (tag, overrides, also exp28/29) -- one choice at a time against the defaults (docs/physics.md §10)
 CHOICES = (
@@ -82,39 +95,64 @@ def _run(scene, over):
     return r, time.perf_counter() - t0
 
 
-def _numbers(r, wall):
-    """The inert-run numbers of one run (module docstring)."""
+RECORDS = os.path.join(HERE, "results", "paper_numbers_records")
+SCENE_OF = {"exp6": "exp6_inert", "exp28": "exp28_inert", "exp29": "exp29_inert", "gas": "exp6"}
+
+
+def _keep(r, name, scene, over):
+    """Save a run's records (and how to rebuild its config) for ``--reanalyse``."""
     import numpy as np
 
-    from diffsph.host.ignition import estimate
+    os.makedirs(RECORDS, exist_ok=True)
+    np.savez_compressed(os.path.join(RECORDS, name + ".npz"), **{k: np.asarray(v) for k, v in r.records.items()},
+                        _scene=np.array(scene), _over=np.array(json.dumps(list(over))),
+                        _summary=np.array(json.dumps({k: r.summary.get(k) for k in ("finite", "error", "t_end_s",
+                                                                                      "energy_rel_error")})))
 
+
+def _numbers(r, wall):
+    """The inert-run numbers of one run (module docstring)."""
     s = r.summary
     out = dict(wall_s=wall, finite=bool(s["finite"]), error=s["error"], t_end_s=s["t_end_s"],
                energy_rel_error=s["energy_rel_error"], max_particle_temperature_K=s.get("max_particle_temperature_K"),
                max_drag_acceleration_m_s2=s.get("max_drag_acceleration_m_s2"),
                max_collision_acceleration_m_s2=s.get("max_collision_acceleration_m_s2"),
                collision_to_drag_acceleration=s.get("collision_to_drag_acceleration"))
-    rec = {k: np.asarray(v) for k, v in r.records.items()}
+    out.update(_from_records(r.records, r.cfg, out["finite"]))
+    return out
+
+
+def _from_records(records, cfg, finite):
+    """The numbers that the records alone give (``diffsph.host.ignition.estimate``)."""
+    import numpy as np
+
+    from diffsph.host.ignition import estimate
+
+    out = {}
+    rec = {k: np.asarray(v) for k, v in records.items()}
     n = len(rec["t"])
-    if not out["finite"]:  # keep the records up to the failure
+    if not finite:  # keep the records up to the failure
         good = np.nonzero(rec["err_code"] == 0)[0]
         n = int(good[-1]) + 1 if len(good) else 1
         rec = {k: v[:n] for k, v in rec.items()}
     if n < 3:
         return out
-    e = estimate(rec, r.cfg)
+    e = estimate(rec, cfg)
+    alt = estimate(rec, cfg, step_point="steepest", slip_point="peak")  # the readings used before
     tr = e["t_reflection_s"]
     out["t_reflection_ms"] = None if tr is None else 1e3 * tr
     ms = lambda v: None if v is None else 1e3 * v  # noqa: E731
     fp, fs = e["from_slip_peak"], e["from_steps"]
     if fp is not None:
-        out.update(T_slip_K=fp["T_ign_K"], T_slip_range_K=fp["T_range_K"], slip2_m_s=fp["dv_m_s"], t_slip_ms=ms(fp["t"]),
+        out.update(T_slip_K=fp["T_ign_K"], T_slip_at_max_K=alt["from_slip_peak"]["T_ign_K"], t_slip_onset_ms=ms(fp["t_read"]),
+                   T_slip_range_K=fp["T_range_K"], slip2_m_s=fp["dv_m_s"], t_slip_ms=ms(fp["t"]),
                    t_slip_after_reflection_ms=ms(fp["t_after_reflection"]), slip2_extent_ms=[ms(fp["t_start"]),
                                                                                             ms(fp["t_end"])])
     out["slip_peaks_m_s"] = [p["dv_m_s"] for p in e["slip_peaks"]]
     out["slip_peak_times_ms"] = [ms(p["t"]) for p in e["slip_peaks"]]
     if fs is not None:
-        out.update(T_step4_K=fs["T_ign_K"], T_step4_range_K=fs["T_range_K"], t_step4_ms=ms(fs["t_mid"]),
+        out.update(T_step4_K=fs["T_ign_K"], T_step4_steepest_K=alt["from_steps"]["T_ign_K"],
+                   t_step4_onset_ms=ms(fs["t_read"]), T_step4_range_K=fs["T_range_K"], t_step4_ms=ms(fs["t_mid"]),
                    t_step4_after_reflection_ms=ms(fs["t_mid_after_reflection"]))
     out["step_times_ms"] = [ms(st["t_mid"]) for st in e["steps"]]
     out["t_above_ms"] = ms(e["particle_above_gas_s"])
@@ -124,54 +162,98 @@ def _numbers(r, wall):
     return out
 
 
-def _sensor_l1(gas, inert, t_max):
-    """Per sensor: sum |p_inert - p_gas| / sum |p_gas| over the records up to t_max (same record clock)."""
+def _sensor_l1(gas, inert, names, t_max):
+    """Per sensor: sum |p_inert - p_gas| / sum |p_gas| over the records up to t_max (same record clock);
+    ``gas``, ``inert``: records."""
     import numpy as np
 
-    t = np.asarray(gas.records["t"])
-    assert np.allclose(t, np.asarray(inert.records["t"]))
+    t = np.asarray(gas["t"])
+    assert np.allclose(t, np.asarray(inert["t"]))
     sel = t <= t_max + 1e-12
-    pg, pc = np.asarray(gas.records["p_sensors"])[sel], np.asarray(inert.records["p_sensors"])[sel]
-    names = gas.cfg["sensors"]["names"]
+    pg, pc = np.asarray(gas["p_sensors"])[sel], np.asarray(inert["p_sensors"])[sel]
     return {n: float(np.sum(np.abs(pc[:, k] - pg[:, k])) / np.sum(np.abs(pg[:, k]))) for k, n in enumerate(names)}
 
 
-def part_defaults(C, out, save):
+_GIT = []  # the revision this process started from (a later commit does not change the code it runs)
+
+
+def _stamp(C):
+    if not _GIT:
+        _GIT.append(C.versions()["diffsph_git"])
+    return dict(date=C.now_iso(), command=" ".join(["python"] + sys.argv), git=_GIT[0], loadavg=C.loadavg())
+
+
+def part_defaults(C, out, save, dxs=(4e-3, 2e-3), scenes=("exp6", "exp28", "exp29")):
     res = out.setdefault("defaults", {})
-    for dx, per_ms in ((4e-3, 400), (2e-3, 800)):
+    for dx in dxs:
+        per_ms = int(round(400 * 4e-3 / dx))
         key = f"dx{dx * 1e3:g}mm"
         row = res.setdefault(key, {"dx": dx})
-        inert, w = _run("exp6_inert", _over(T_LONG, dx, per_ms))
-        row["exp6"] = _numbers(inert, w)
-        C.log(f"defaults {key} exp6: {row['exp6']}")
-        save()
-        gas, wg = _run("exp6", _over(T_LONG, dx, per_ms))
-        row["gas_only_wall_s"] = wg
-        row["gas_only_energy_rel_error"] = gas.summary["energy_rel_error"]
-        row["sensor_l1"] = _sensor_l1(gas, inert, T_LONG)
-        C.log(f"defaults {key} sensor L1: {row['sensor_l1']}")
-        del gas, inert
-        save()
-        for scene in ("exp28_inert", "exp29_inert"):
-            r, w = _run(scene, _over(T_SHORT, dx, per_ms))
-            row[scene.split("_")[0]] = _numbers(r, w)
-            C.log(f"defaults {key} {scene}: {row[scene.split('_')[0]]}")
+        over = _over(T_LONG, dx, per_ms)
+        inert = None
+        if "exp6" in scenes:
+            inert, w = _run("exp6_inert", over)
+            _keep(inert, f"defaults_{key}_exp6", "exp6_inert", over)
+            row["exp6"] = dict(_numbers(inert, w), measured=_stamp(C))
+            C.log(f"defaults {key} exp6: {row['exp6']}")
+            inert = inert.records
+            save()
+        if "exp6_10ms" in scenes:  # the ignition numbers alone (they come before 10 ms): a shorter run
+            o = _over(T_IGN, dx, per_ms)
+            r, w = _run("exp6_inert", o)
+            _keep(r, f"defaults_{key}_exp6to10ms", "exp6_inert", o)
+            row["exp6to10ms"] = dict(_numbers(r, w), measured=_stamp(C))
+            C.log(f"defaults {key} exp6 to 10 ms: {row['exp6to10ms']}")
+            save()
+        if "exp6" in scenes or "gas" in scenes:  # "gas" alone: the inert records from an earlier process
+            import numpy as np
+
+            gas, wg = _run("exp6", over)
+            _keep(gas, f"defaults_{key}_gas", "exp6", over)
+            row["gas_only_wall_s"] = wg
+            row["gas_only_energy_rel_error"] = gas.summary["energy_rel_error"]
+            row["gas_only_max_Tg_K"] = float(np.max(np.asarray(gas.records["max_Tg"])))
+            fn = os.path.join(RECORDS, f"defaults_{key}_exp6.npz")
+            if inert is None and os.path.exists(fn):
+                inert = dict(np.load(fn))
+            if inert is not None:
+                row["sensor_l1"] = _sensor_l1(gas.records, inert, gas.cfg["sensors"]["names"], T_LONG)
+                C.log(f"defaults {key} sensor L1: {row['sensor_l1']}")
+            del gas, inert
+            save()
+        for name in ("exp28", "exp29"):
+            if name not in scenes:
+                continue
+            over = _over(T_SHORT, dx, per_ms)
+            r, w = _run(SCENE_OF[name], over)
+            _keep(r, f"defaults_{key}_{name}", SCENE_OF[name], over)
+            row[name] = dict(_numbers(r, w), measured=_stamp(C))
+            C.log(f"defaults {key} {name}: {row[name]}")
             save()
 
 
-def part_choices(C, out, save):
+def part_choices(C, out, save, tags=None, t_end=T_LONG, also=True, scenes=("exp6", "exp28", "exp29")):
     res = out.setdefault("choices", {})
     dx, per_ms = 4e-3, 400
     for tag, over, also_28_29 in CHOICES:
+        if tags is not None and tag not in tags:
+            continue
+        also_28_29 = also_28_29 and also
         row = res.setdefault(tag, {"overrides": over})
-        r, w = _run("exp6_inert", _over(T_LONG, dx, per_ms) + over)
-        row["exp6"] = _numbers(r, w)
-        C.log(f"choice {tag} exp6: {row['exp6']}")
-        save()
+        o = _over(t_end, dx, per_ms) + over
+        if "exp6" in scenes:
+            r, w = _run("exp6_inert", o)
+            _keep(r, f"choices_{tag}_exp6", "exp6_inert", o)
+            row["exp6"] = dict(_numbers(r, w), measured=_stamp(C))
+            C.log(f"choice {tag} exp6: {row['exp6']}")
+            save()
         if also_28_29:
-            for scene in ("exp28_inert", "exp29_inert"):
-                r, w = _run(scene, _over(T_SHORT, dx, per_ms) + over)
-                row[scene.split("_")[0]] = _numbers(r, w)
+            for scene in [f"{n}_inert" for n in ("exp28", "exp29") if n in scenes]:
+                o = _over(T_SHORT, dx, per_ms) + over
+                r, w = _run(scene, o)
+                _keep(r, f"choices_{tag}_{scene.split('_')[0]}", scene, o)
+                row[scene.split("_")[0]] = dict(_numbers(r, w), measured=_stamp(C))
+                C.log(f"choice {tag} {scene}: {row[scene.split('_')[0]]}")
                 save()
 
 
@@ -202,6 +284,74 @@ def part_burn(C, out, save):
         save()
 
 
+def _merge(dst, src):
+    for k, v in src.items():
+        if isinstance(v, dict) and isinstance(dst.get(k), dict):
+            _merge(dst[k], v)
+        else:
+            dst[k] = v
+
+
+def _complete(d):
+    """Every case of every part is in ``d``."""
+    rows = d.get("defaults", {})
+    ok = all(all(n in rows.get(k, {}) for n in ("exp6", "exp28", "exp29", "sensor_l1")) for k in ("dx4mm", "dx2mm"))
+    ch = d.get("choices", {})
+    ok &= all("exp6" in ch.get(tag, {}) and (not also or ("exp28" in ch[tag] and "exp29" in ch[tag]))
+              for tag, _, also in CHOICES)
+    return ok and all(k in d.get("burn", {}) for k in ("default_T5_merge", "oh_gas_local", "mass_exchange_printed"))
+
+
+def reanalyse(C, path):
+    """Recompute every record-derived number of the results file from the saved records (with the file
+    locked: run it when no measuring process is left, or they merge their own rows back in)."""
+    with open(path + ".lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        with open(path) as f:
+            d = json.load(f)
+        _reanalyse(C, d)
+        C.write_json(d, path)
+
+
+def _reanalyse(C, d):
+    import glob
+
+    import numpy as np
+
+    from diffsph.scenes.load import load_scene
+
+    rec_of = {}
+    for fn in sorted(glob.glob(os.path.join(RECORDS, "*.npz"))):
+        z = np.load(fn)
+        rec_of[os.path.basename(fn)[:-4]] = z
+    for name, z in rec_of.items():
+        part, rest = name.split("_", 1)
+        key, case = rest.rsplit("_", 1)
+        if part not in ("defaults", "choices") or case == "gas":
+            continue
+        row = d.get(part, {}).get(key, {}).get(case)
+        if row is None:
+            continue
+        cfg = load_scene(str(z["_scene"]), json.loads(str(z["_over"])))
+        records = {k: z[k] for k in z.files if not k.startswith("_")}
+        row.update(_from_records(records, cfg, row["finite"]))
+        row["reanalysed"] = C.now_iso()
+        if part == "defaults" and case == "exp6":  # the Fig. 4/5-style figure, the onsets marked
+            from diffsph.host.ignition import estimate
+            from diffsph.plots.ignition import plot_ignition
+
+            png = os.path.join(HERE, "results", f"paper_numbers_exp6_{key}.png")
+            plot_ignition(records, estimate(records, cfg), png, title=f"exp6_inert, {key}: inert run, ignition estimates")
+            row["figure"] = os.path.relpath(png, HERE)
+        C.log(f"reanalysed {name}")
+    for key, row in d.get("defaults", {}).items():
+        g, i = rec_of.get(f"defaults_{key}_gas"), rec_of.get(f"defaults_{key}_exp6")
+        if g is not None and i is not None:
+            cfg = load_scene("exp6", json.loads(str(g["_over"])))
+            row["sensor_l1"] = _sensor_l1(g, i, cfg["sensors"]["names"], T_LONG)
+    d["complete"] = _complete(d)
+
+
 def main(argv=None):
     import jax
 
@@ -210,19 +360,45 @@ def main(argv=None):
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--parts", default="defaults,choices,burn")
+    ap.add_argument("--dx", default="4e-3,2e-3", help="defaults: the resolutions [m], comma-separated")
+    ap.add_argument("--scenes", default="exp6,exp28,exp29", help="defaults: which of exp6 (with its gas-only "
+                    "run), gas (the gas-only run alone), exp6_10ms (exp6 to 10 ms: the ignition numbers only), exp28, exp29")
+    ap.add_argument("--choices", default=None, help="choices: which tags (comma-separated; default all)")
+    ap.add_argument("--choices-t-end", type=float, default=T_LONG, help="choices: exp6's run length [s] (10e-3 gives "
+                    "the ignition numbers without t_above)")
+    ap.add_argument("--choices-exp6-only", action="store_true", help="choices: not exp28/29")
+    ap.add_argument("--choices-scenes", default="exp6,exp28,exp29", help="choices: which of exp6, exp28, exp29")
+    ap.add_argument("--reanalyse", action="store_true", help="recompute the numbers from the saved records")
     a = ap.parse_args(argv)
+    _stamp(C)
     path = os.path.join(HERE, "results", "paper_numbers.json")
-    out = dict(C.header(False), benchmark="paper_numbers", definitions=__doc__, complete=False,
+    if a.reanalyse:
+        reanalyse(C, path)
+        return 0
+    out = dict(C.header(False), benchmark="paper_numbers", definitions=__doc__,
                targets=dict(exp6_T_ign_K=718.0, exp28_T_ign_K=792.0, exp29_T_ign_K=800.0, t_above_ms=15.3,
                             slip2_m_s=200.0))
 
     def save():
-        C.write_json(out, path)
+        with open(path + ".lock", "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            d = {}
+            if os.path.exists(path):
+                with open(path) as f:
+                    d = json.load(f)
+            _merge(d, out)
+            d["complete"] = _complete(d)
+            d.pop("nonfinite", None)
+            C.write_json(d, path)
 
-    parts = {"defaults": part_defaults, "choices": part_choices, "burn": part_burn}
+    parts = {"defaults": lambda: part_defaults(C, out, save, tuple(float(x) for x in a.dx.split(",")),
+                                               tuple(a.scenes.split(","))),
+             "choices": lambda: part_choices(C, out, save, None if a.choices is None else set(a.choices.split(",")),
+                                             a.choices_t_end, not a.choices_exp6_only,
+                                             tuple(a.choices_scenes.split(","))),
+             "burn": lambda: part_burn(C, out, save)}
     for p in a.parts.split(","):
-        parts[p](C, out, save)
-    out["complete"] = True
+        parts[p]()
     save()
     return 0
 
