@@ -338,6 +338,27 @@ def test_fit_json_report(fit_run):
     assert 650 < r["params"]["T_ign"] < 820
 
 
+def test_fit_converges_by_a_statistical_test_and_reports_the_number(fit_run):
+    r = fit_run["report"]
+    c = r["convergence"]
+    assert c["converged"] is True and c["reason"] in ("gn_step", "chi2_decrease") and c["reason"] == r["reason"]
+    assert c["value"] <= c["threshold"] and c["jacobian"].startswith("central differences")
+    assert r["stages"]["frozen"]["convergence"]["reason"] == c["reason"]
+
+
+def test_fit_cut_off_by_max_iter_reports_converged_false(fit_run):
+    """A fit stopped by its iteration budget is a failure: converged false, in the JSON and printed."""
+    rc, o, e = invoke("fit", fit_run["config"], "--json", "--set", "optimizer.max_iter=1")
+    assert rc == 0, e
+    r = json.loads(o)
+    assert r["converged"] is False and r["reason"] == "max_iter"
+    c = r["convergence"]
+    assert c["converged"] is False and c["reason"] == "max_iter"
+    assert c["gn_step_stderr"] > 0.1 and c["dchi2_pred"] > 0.01  # the numbers that missed the test
+    rc, o, e = invoke("fit", fit_run["config"], "--set", "optimizer.max_iter=1", "--no-progress")
+    assert rc == 0 and "NOT converged" in o and "convergence: FAILED: stopped at the iteration budget" in o
+
+
 def test_fit_output_file_and_resume(fit_run):
     from diffsph.fit.fitfile import read_fit_file
 

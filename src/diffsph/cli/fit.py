@@ -54,6 +54,7 @@ def _human(rep) -> list:
     lines = [f"fit ({rep['mode']}, {rep['burn_model']}): {rep['reason']} "
              f"({'converged' if rep['converged'] else 'NOT converged'}), loss {rep['loss']:.6g}, "
              f"{rep['iterations']} iterations, {rep['forward_evals']} forward-run equivalents, {rep['wall_s']:.1f} s"]
+    lines.append(_convergence_line(rep))
     for n, v in rep["params"].items():
         e = rep["stderr"].get(n)
         es = "n/a" if e is None else f"{e:.3g}"
@@ -82,6 +83,26 @@ def _human(rep) -> list:
         lines.append(f"  frozen vs coupled at the final parameters: curve difference {d}; frozen optimum "
                      + ", ".join(f"{k}={v:.5g}" for k, v in fc["params_frozen"].items()))
     return lines
+
+
+def _convergence_line(rep) -> str:
+    """Whether the fit converged by a statistical test, with the number that met it; a stop at the
+    iteration budget (or any other stop) is printed as the failure it is."""
+    c = rep.get("convergence") or {}
+    step, chi2 = c.get("gn_step_stderr"), c.get("dchi2_pred")
+    nums = []
+    if step is not None:
+        nums.append(f"Gauss-Newton step {step:.3g} standard errors (test < {c.get('step_tol', 0.1):g})")
+    if chi2 is not None:
+        nums.append(f"predicted chi^2 decrease {chi2:.3g} (test < {c.get('chi2_tol', 0.01):g})")
+    where = f"{c.get('stage', rep.get('final_stage'))} stage, Jacobian: {c.get('jacobian', 'stage')}"
+    if rep.get("converged"):
+        met = f"{c.get('test', c.get('reason', rep['reason']))} {c.get('value', float('nan')):.3g} < {c.get('threshold', float('nan')):g}"
+        return f"  convergence: converged ({met}); " + "; ".join(nums) + f" [{where}]"
+    why = {"max_iter": f"FAILED: stopped at the iteration budget (max_iter) after {rep['iterations']} iterations",
+           "no_progress": "FAILED: no acceptable step (the damping overflowed)"}.get(
+        rep["reason"], f"FAILED: stopped by {rep['reason']}")
+    return f"  convergence: {why}; at the end " + ("; ".join(nums) or "no test numbers") + f" [{where}]"
 
 
 def run_fit(args) -> int:

@@ -41,6 +41,11 @@ Layout (every key but the experiments' ``name``/``scene``/``curve`` has a defaul
                                  # up to round-off)
     broyden = false              # lm only: Broyden secant updates of the Jacobian between exact ones
                                  # (fewer Jacobians for many parameters; docs/fitting.md "Secant LM")
+    stop = "statistical"         # lm only: converged when a further step could not matter statistically:
+    stop_step = 0.1              #   the Gauss-Newton step below 0.1 standard errors in every parameter,
+    stop_chi2 = 0.01             #   or the predicted chi^2 decrease below 0.01, confirmed with central
+    stop_resolution = 0.3        #   differences at 0.3 standard errors (diffsph.fit.optimize.stopping);
+                                 #   "relative": only the tol/gtol tests
 
     [polish]                     # the coupled stage of mode = "frozen+coupled"
     method = "lm"
@@ -133,6 +138,16 @@ def _opt_keys(max_iter, tol, gtol, lambda0):
         "broyden": Key("bool", False, "LM: after an accepted step update the Jacobian by Broyden's rank-one "
                        "secant formula instead of recomputing it (exact Jacobian at the start, after a failed "
                        "secant step and to confirm convergence)"),
+        # the statistical stopping tests (diffsph.fit.optimize.stopping): a further step could not matter
+        "stop": Key("str", "statistical", "LM stopping tests: statistical (in the data's units, confirmed at the "
+                    "loss's resolution; also the relative tol/gtol ones) | relative (tol/gtol only)",
+                    choices=("statistical", "relative")),
+        "stop_step": Key("float", 0.1, "LM: converged when the Gauss-Newton step is below this many standard "
+                         "errors in every parameter", _pos),
+        "stop_chi2": Key("float", 0.01, "LM: converged when the predicted chi^2 decrease is below this", _pos),
+        "stop_resolution": Key("float", 0.3, "LM: central-difference step, in standard errors, of the Jacobian "
+                               "that confirms a statistical stop (the loss's slope on the scale the data resolve)",
+                               _pos),
     }
 
 

@@ -34,6 +34,7 @@ from typing import Optional
 from ..base.errors import ConfigError
 from .fitfile import fingerprint, read_fit_file, write_fit_file
 from .optimize import minimize
+from .optimize.stopping import StatTest
 from .problem import Problem
 from .profile import profile_intervals
 from .progress import ProgressBar
@@ -57,11 +58,16 @@ def _stage_settings(fc, stage_index: int) -> dict:
     return fc.optimizer if stage_index == 0 else fc.polish
 
 
-def _options(method, s):
+def _options(method, s, prob=None, stage=None):
     if method == "adam":
         return {"learning_rate": s["learning_rate"]}
     if method == "lm":
-        return {"lambda0": s["lambda0"], "speculate": s["speculate"], "broyden": s["broyden"]}
+        opt = {"lambda0": s["lambda0"], "speculate": s["speculate"], "broyden": s["broyden"]}
+        if s["stop"] == "statistical" and prob is not None:
+            opt["stat"] = StatTest(sigma_known=prob.sigma_known, n_linear=prob.n_linear, step_tol=s["stop_step"],
+                                   chi2_tol=s["stop_chi2"], resolution=s["stop_resolution"],
+                                   confirm=prob.resolution_jac(stage))
+        return opt
     return {}
 
 
@@ -92,7 +98,8 @@ def _stage_dict(res, wall, names) -> dict:
                 iterations=int(res.iterations), forward_evals=int(res.forward_evals), n_residual=int(res.n_residual),
                 n_jacobian=int(res.n_jacobian), n_gradient=int(res.n_gradient), wall_s=float(wall),
                 params={n: float(v) for n, v in zip(names, res.theta)},
-                history=[float(h) for h in res.history], eval_history=[int(e) for e in res.eval_history])
+                history=[float(h) for h in res.history], eval_history=[int(e) for e in res.eval_history],
+                convergence=res.convergence)
 
 
 class FitOutcome:
@@ -177,7 +184,7 @@ def run_fit(fc, *, out=None, resume=None, progress: bool = False, callback=None,
         if method == "optx-lm" and s["jac"] != "fwd":
             raise ConfigError(f"{'optimizer' if i == 0 else 'polish'}.method = \"optx-lm\" supports only jac = \"fwd\"")
         res = minimize(method, r_fn, z, max_iter=max_iter, tol=s["tol"], gtol=s["gtol"], callback=cb,
-                       jac=jac, has_aux=True, args=data, space=space, options=_options(method, s), **kw)
+                       jac=jac, has_aux=True, args=data, space=space, options=_options(method, s, prob, stage), **kw)
         wall = time.perf_counter() - t0
         if prev is not None and prev.get("done"):
             res = _restore_reason(res, prev)
@@ -227,4 +234,5 @@ def run_fit(fc, *, out=None, resume=None, progress: bool = False, callback=None,
 
 def _restore_reason(res, prev):
     rep = prev["report"]
-    return dataclasses.replace(res, reason=rep["reason"], converged=bool(rep["converged"]))
+    return dataclasses.replace(res, reason=rep["reason"], converged=bool(rep["converged"]),
+                               convergence=rep.get("convergence", res.convergence))

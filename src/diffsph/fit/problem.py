@@ -22,6 +22,22 @@ from .transforms import dtheta_dz, from_unconstrained
 __all__ = ["Problem"]
 
 
+def _central(parts, cols, z, data, h_all):
+    """Central-difference Jacobian (m, p) of the stacked residual blocks ``parts[k](z, data[k])`` with steps
+    ``h_all`` in z; block k only in its columns ``cols[k]``, its 2 p_k runs as one ``vmap`` batch."""
+    p = z.shape[0]
+    blocks = []
+    for k, r in enumerate(parts):
+        c = cols[k]
+        h = h_all[c]
+        E = jnp.eye(p, dtype=z.dtype)[c] * h[:, None]
+        Z = jnp.concatenate([z[None, :] + E, z[None, :] - E])
+        R = jax.vmap(lambda zz: r(zz, data[k]))(Z)
+        Jk = ((R[: len(c)] - R[len(c):]) / (2.0 * h[:, None])).T
+        blocks.append(jnp.zeros((Jk.shape[0], p), z.dtype).at[:, c].set(Jk))
+    return jnp.concatenate(blocks, axis=0)
+
+
 class Problem:
     """Experiments + parameter space + residual functions of both modes.
 
@@ -143,35 +159,54 @@ class Problem:
             return self._res[key]
         if kind not in ("jvp", "fd"):
             raise ConfigError(f"unknown Jacobian kind {kind!r} (fwd, jvp, rev, fd)")
-        parts = self.residual_parts(mode, "none")
         space = self.space
+        if kind == "fd":
+            # the resolution Jacobian's compiled batch with the steps fd_step |theta_i| mapped to z: one
+            # compilation of the vmapped runs serves both
+            central = self.resolution_jac(mode)
+
+            @jax.jit
+            def steps(z):
+                theta = from_unconstrained(space, z)
+                D = dtheta_dz(space, z)
+                return fd_step * jnp.maximum(jnp.abs(theta), 1e-300) / jnp.where(D > 0, D, 1.0)
+
+            def f(z, data):
+                return central(z, data, steps(z))
+
+            self._res[key] = f
+            return f
+        parts = self.residual_parts(mode, "none")
         p = space.size
-        cols = [np.nonzero((space.experiment < 0) | (space.experiment == k))[0] for k in range(len(parts))]
+        cols = self._columns(len(parts))
 
         def J(z, data):
             blocks = []
-            if kind == "fd":
-                theta = from_unconstrained(space, z)
-                D = dtheta_dz(space, z)
-                h_all = fd_step * jnp.maximum(jnp.abs(theta), 1e-300) / jnp.where(D > 0, D, 1.0)
             for k, r in enumerate(parts):
-                c = cols[k]
-                eye = jnp.eye(p, dtype=z.dtype)[c]
-                if kind == "jvp":
-                    jc = [jax.jvp(lambda zz: r(zz, data[k]), (z,), (eye[i],))[1] for i in range(len(c))]
-                    Jk = jnp.stack(jc, axis=1)
-                else:
-                    h = h_all[c]
-                    E = eye * h[:, None]
-                    Z = jnp.concatenate([z[None, :] + E, z[None, :] - E])
-                    R = jax.vmap(lambda zz: r(zz, data[k]))(Z)
-                    Jk = ((R[: len(c)] - R[len(c):]) / (2.0 * h[:, None])).T
-                blocks.append(jnp.zeros((Jk.shape[0], p), z.dtype).at[:, c].set(Jk))
+                eye = jnp.eye(p, dtype=z.dtype)[cols[k]]
+                jc = [jax.jvp(lambda zz: r(zz, data[k]), (z,), (eye[i],))[1] for i in range(len(cols[k]))]
+                Jk = jnp.stack(jc, axis=1)
+                blocks.append(jnp.zeros((Jk.shape[0], p), z.dtype).at[:, cols[k]].set(Jk))
             return jnp.concatenate(blocks, axis=0)
 
         f = jax.jit(J)
         self._res[key] = f
         return f
+
+    def _columns(self, n_parts):
+        space = self.space
+        return [np.nonzero((space.experiment < 0) | (space.experiment == k))[0] for k in range(n_parts)]
+
+    def resolution_jac(self, mode: str):
+        """``(z, data, h_z) -> J``: central differences with steps ``h_z`` in z (the statistical stopping
+        test's Jacobian at the loss's resolution, :mod:`diffsph.fit.optimize.stopping`), the 2 p_k runs of
+        experiment k in one ``vmap`` batch (block structure as in :meth:`jac_arg`); jitted and cached."""
+        key = ("resolution", mode)
+        if key not in self._res:
+            parts = self.residual_parts(mode, "none")
+            cols = self._columns(len(parts))
+            self._res[key] = jax.jit(lambda z, data, h: _central(parts, cols, z, data, h))
+        return self._res[key]
 
     def theta_loss_fn(self, mode: str, names=None, remat: Optional[str] = None):
         """``(values (len(names),) per experiment stacked (n_exp, len(names)), data) -> (loss, curves)``

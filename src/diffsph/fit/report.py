@@ -52,6 +52,7 @@ def fit_report(fc, prob, res, stage, unc, stage_reports, status, wall) -> dict:
         wall_s=float(wall),
         converged=bool(res.converged and status == "ok"),
         reason=res.reason,
+        convergence=dict(res.convergence or {}, converged=bool(res.converged and status == "ok"), stage=stage),
         stages=stage_reports,
         n_points=prob.n_points,
         sigma_known=prob.sigma_known,

@@ -7,6 +7,7 @@ import math
 import jax.numpy as jnp
 import numpy as np
 
+from . import stopping
 from .bookkeeping import cosine, degenerate, finite
 
 __all__ = ["run_lm"]
@@ -32,6 +33,7 @@ class _LMModel:
         self.S, self.Vt = S, Vt
         self.c = U.T @ r
         keep = S > (S[0] if S.size else 0.0) * np.finfo(np.float64).eps * max(J.shape)
+        self.keep = keep
         inv = np.where(keep, 1.0 / np.where(keep, S, 1.0), 0.0)
         self.h_gn = -(Vt.T @ (inv * self.c)) / self.d
         self.pred_gn = 0.5 * float(np.sum(self.c[keep] ** 2))
@@ -45,22 +47,47 @@ class _LMModel:
         return 0.5 * float(self.r @ self.r) - 0.5 * float(rJh @ rJh)
 
 
-def _lm_converged(model, F, zc, tol, gtol):
-    if cosine(model.J, model.r) <= gtol:
-        return "gtol"
-    if model.pred_gn <= tol * F:
-        return "ftol"
-    if np.linalg.norm(model.h_gn) <= tol * (np.linalg.norm(zc) + tol):
-        return "xtol"
-    return None
+def _classic(model, F, zc, tol, gtol):
+    """The relative tests: {reason: (what, value, threshold)} and the first one met (or None)."""
+    nz = float(np.linalg.norm(zc))
+    vals = {"gtol": ("MINPACK gradient cosine", cosine(model.J, model.r), gtol),
+            "ftol": ("predicted loss decrease / loss", model.pred_gn / F if F > 0 else 0.0, tol),
+            "xtol": ("Gauss-Newton step / (|z| + tol)", float(np.linalg.norm(model.h_gn)) / (nz + tol), tol)}
+    for k in ("gtol", "ftol", "xtol"):
+        if vals[k][1] <= vals[k][2]:
+            return k, vals
+    return None, vals
+
+
+def _lm_converged(model, F, zc, tol, gtol, st=None):
+    """(reason or None, statistical measure or None, classic numbers) at the current model."""
+    meas = stopping.measure(model, F, st) if st is not None else None
+    reason = stopping.passes(meas, st) if st is not None else None
+    classic_reason, classic = _classic(model, F, zc, tol, gtol)
+    return reason or classic_reason, meas, classic
 
 
 def run_lm(prob, run, z, args, tol, gtol, max_iter, opt):
+    """LM from ``z``; returns the stop reason. ``run.convergence`` gets the stopping tests' numbers at
+    the last point (:func:`diffsph.fit.optimize.stopping.summary`)."""
+    last = {}
+    try:
+        reason = _run_lm(prob, run, z, args, tol, gtol, max_iter, opt, last)
+    finally:
+        run.convergence_parts = last
+    return reason
+
+
+def _run_lm(prob, run, z, args, tol, gtol, max_iter, opt, last):
     lam0 = float(opt.get("lambda0", 1.0))
     max_nonfinite = int(opt.get("max_nonfinite", 3))
     lam_max = float(opt.get("lambda_max", 1e16))
     broyden = bool(opt.get("broyden", False))
+    st = opt.get("stat")  # a stopping.StatTest, or None (the relative tests only)
     dtype = jnp.asarray(z).dtype
+    last.update(meas=None, classic=None, jacobian="stage", stat=st)
+    lam_reset = [False]
+    res_mode = [False]  # after a failed confirmation: every Jacobian at the loss's resolution
 
     def exact(zc):
         """Jacobian and residual at zc (one forward-mode Jacobian)."""
@@ -82,6 +109,60 @@ def run_lm(prob, run, z, args, tol, gtol, max_iter, opt):
         model = _LMModel(J, r, D)
         return True
 
+    def steps(se, zc):
+        ok = np.isfinite(se) & (se > 0)
+        return np.where(ok, st.resolution * np.where(ok, se, 1.0), 1e-3 * np.maximum(np.abs(zc), 1.0))
+
+    def resolution_jac(zc, r, F, se):
+        """Central differences at ``st.resolution`` standard errors around zc (``se``: the errors in z of
+        the last model); the steps follow the errors they give, at most twice more when those differ by
+        more than 2x from the errors used. None if non-finite."""
+        h = steps(se, zc)
+        for _ in range(3):
+            J_c = np.asarray(st.confirm(jnp.asarray(zc, dtype), args, jnp.asarray(h, dtype)), dtype=np.float64)
+            run.count_residual(2 * J_c.shape[1])
+            if not finite(J_c):
+                return None
+            se_c = stopping.measure(_LMModel(J_c, r, np.maximum(D, np.sum(J_c * J_c, axis=0))), F, st)["se_z"]
+            h_new = steps(se_c, zc)
+            if np.all((h_new >= 0.5 * h) & (h_new <= 2.0 * h)):
+                break
+            h = h_new
+        return J_c
+
+    def check():
+        """The stopping tests at zc (module stopping): a statistical pass on the stage's Jacobian is
+        repeated on the resolution Jacobian (central differences at ``st.resolution`` standard errors);
+        if it fails there, the loss is rough on the scale of the stage's derivative, and LM goes on from
+        zc with resolution Jacobians only."""
+        nonlocal J, D, model, fresh
+        done, meas, classic = _lm_converged(model, F, zc, tol, gtol, st)
+        last.update(meas=meas, classic=classic, jacobian=label())
+        if done not in stopping.STAT_REASONS or st.confirm is None or res_mode[0]:
+            return done
+        J_c = resolution_jac(zc, r, F, meas["se_z"])
+        if J_c is None:
+            return None
+        J, fresh = J_c, True
+        D = np.maximum(D, np.sum(J * J, axis=0))
+        run.state["D"] = D
+        model = _LMModel(J, r, D)
+        run.offer(zc, F, aux, jac=J, grad=J.T @ r, force=True)
+        done, meas, classic = _lm_converged(model, F, zc, tol, gtol, st)
+        last.update(meas=meas, classic=classic, jacobian=label(True))
+        if not done:
+            # the local derivative had stalled (in a dip of a rough loss its steps are tiny and their gain
+            # ratios noise, so the damping had grown): from here on resolution Jacobians, and the step
+            # the data resolve is a long one, so take it with at most the initial damping
+            res_mode[0] = True
+            lam_reset[0] = True
+        return done
+
+    def label(resolution=False):
+        if resolution or res_mode[0]:
+            return f"central differences at {st.resolution:g} stderr"
+        return "stage"
+
     J, r, aux = exact(z)
     zc = np.asarray(z, dtype=np.float64)
     F = 0.5 * float(r @ r)
@@ -101,19 +182,19 @@ def run_lm(prob, run, z, args, tol, gtol, max_iter, opt):
         D = np.maximum(D, np.asarray(run.state["D"], dtype=np.float64))
     run.state.update({"lambda": lam, "nu": nu, "D": D})
     model = _LMModel(J, r, D)
-    done = _lm_converged(model, F, zc, tol, gtol)
+    fresh = True  # J is the exact Jacobian at zc (not a secant update)
+    done = check()
     if done:
         return done
     n_bad = 0
     speculate = bool(opt.get("speculate", True)) and not broyden
     last_accepted = True
-    fresh = True  # J is the exact Jacobian at zc (not a secant update)
     while run.it < max_iter:
         h = model.step(lam)
         pred = model.predicted(h)
         z_try = zc + h
         J_try = None
-        if speculate and last_accepted:
+        if speculate and last_accepted and not res_mode[0]:
             # after an accepted step the next is usually accepted too: evaluate the residual
             # together with its Jacobian (the Jacobian's primal pass *is* the residual), saving
             # the separate residual run an accepted step would otherwise cost
@@ -146,6 +227,10 @@ def run_lm(prob, run, z, args, tol, gtol, max_iter, opt):
                 # J+ = J + (r(z+h) - r(z) - J h) h^T / (h^T h)  (Madsen, Nielsen & Tingleff 2004, sec. 3.4)
                 J_try = J + np.outer(r_try - r - J @ h, h) / float(h @ h)
                 fresh = False
+            elif res_mode[0]:
+                J_try = resolution_jac(zc, r_try, F_try, stopping.measure(model, F, st)["se_z"])
+                if J_try is None:
+                    J_try = np.full_like(J, np.nan)
             elif J_try is None:
                 J_try, (r_try, aux_try) = prob.res_jac(jnp.asarray(zc, dtype), args)
                 run.count_jacobian(np.shape(J_try)[0])
@@ -166,15 +251,18 @@ def run_lm(prob, run, z, args, tol, gtol, max_iter, opt):
             stop = run.record(True, **{"lambda": lam, "rho": rho})
             if degenerate(aux):
                 return "degenerate_model"
-            done = _lm_converged(model, F, zc, tol, gtol)
+            done, _, _ = _lm_converged(model, F, zc, tol, gtol, st)
             if done and not fresh:
                 # a secant model says "converged": confirm with the exact Jacobian at zc (the standard
                 # errors need it there anyway)
                 if not refresh():
                     return "nonfinite"
-                done = _lm_converged(model, F, zc, tol, gtol)
+            done = check() if done else None
             if done:
                 return done
+            if lam_reset[0]:
+                lam, nu, lam_reset[0] = min(lam, lam0), 2.0, False
+                run.state.update({"lambda": lam, "nu": nu})
             if stop:
                 return "callback"
         elif broyden and not fresh:

@@ -18,12 +18,13 @@ from .lbfgs import run_lbfgs
 from .lm import run_lm
 from .optx import run_optx
 from .result import CONVERGED_REASONS, METHODS, FitResult
+from .stopping import summary as convergence_summary
 
 __all__ = ["minimize"]
 
 
 _RUNNERS = {"lm": run_lm, "optx-lm": run_optx, "lbfgs": run_lbfgs, "adam": run_adam}
-_OPTIONS = {"lm": {"lambda0", "max_nonfinite", "lambda_max", "speculate", "broyden"}, "optx-lm": set(),
+_OPTIONS = {"lm": {"lambda0", "max_nonfinite", "lambda_max", "speculate", "broyden", "stat"}, "optx-lm": set(),
             "lbfgs": {"memory_size", "max_linesearch_steps"},
             "adam": {"learning_rate", "patience"}}
 
@@ -59,7 +60,9 @@ def minimize(method: str, residual_fn: Callable, z0, *, max_iter: int = 200,
     space : :class:`~diffsph.fit.transforms.ParamSpace` to report ``theta``.
     start_iteration, resume : see "Resuming" in the module docstring.
     options : method specific: LM ``lambda0`` (1.0), ``max_nonfinite`` (3),
-        ``lambda_max`` (1e16), ``speculate`` (True), ``broyden`` (False); L-BFGS ``memory_size`` (10),
+        ``lambda_max`` (1e16), ``speculate`` (True), ``broyden`` (False), ``stat`` (None: a
+        :class:`~diffsph.fit.optimize.stopping.StatTest`, the statistical stopping tests in the data's
+        units, with its confirming Jacobian at the loss's resolution); L-BFGS ``memory_size`` (10),
         ``max_linesearch_steps`` (30); Adam ``learning_rate`` (0.05),
         ``patience`` (20).
 
@@ -121,6 +124,9 @@ def minimize(method: str, residual_fn: Callable, z0, *, max_iter: int = 200,
     if run.eval_history:
         run.eval_history[-1] = run.fe
     aux_np = jax.tree_util.tree_map(np.asarray, aux) if aux is not None else None
+    parts = getattr(run, "convergence_parts", None) or {}
+    convergence = convergence_summary(reason, reason in CONVERGED_REASONS, parts.get("meas"), parts.get("stat"),
+                                      parts.get("jacobian", "stage"), parts.get("classic"))
     return FitResult(
         z=np.asarray(best["z"], dtype=np.float64),
         theta=run.theta(best["z"]).astype(np.float64),
@@ -139,4 +145,5 @@ def minimize(method: str, residual_fn: Callable, z0, *, max_iter: int = 200,
         aux=aux_np,
         method=method,
         state=dict(run.state),
+        convergence=convergence,
     )

@@ -10,7 +10,8 @@ import numpy as np
 __all__ = ["METHODS", "CONVERGED_REASONS", "FitResult", "IterInfo"]
 
 METHODS = ("lm", "optx-lm", "lbfgs", "adam")
-CONVERGED_REASONS = frozenset({"gtol", "ftol", "xtol", "optx_converged"})
+#: the statistical tests of :mod:`.stopping` ("gn_step", "chi2_decrease") and the relative ones
+CONVERGED_REASONS = frozenset({"gn_step", "chi2_decrease", "gtol", "ftol", "xtol", "optx_converged"})
 
 
 @dataclasses.dataclass(frozen=True)
@@ -31,6 +32,8 @@ class FitResult:
     aux            : the residual function's aux at ``z`` (or None)
     method         : method name
     state          : method state needed to resume (LM: ``lambda``, ``nu``)
+    convergence    : whether and why it stopped, the number that met (or missed) the test, its
+                     threshold and the Jacobian it used (:func:`~diffsph.fit.optimize.stopping.summary`)
     """
 
     z: np.ndarray
@@ -50,6 +53,7 @@ class FitResult:
     aux: Any
     method: str
     state: dict
+    convergence: Optional[dict] = None
 
     def cost(self, jacobian: float, gradient: float, residual: float = 1.0) -> float:
         """Total cost with measured per-call costs (in forward runs).
