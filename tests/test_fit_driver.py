@@ -359,6 +359,17 @@ def test_fit_cut_off_by_max_iter_reports_converged_false(fit_run):
     assert rc == 0 and "NOT converged" in o and "convergence: FAILED: stopped at the iteration budget" in o
 
 
+def test_fit_with_a_grid_start_reports_it_and_reaches_the_same_optimum(fit_run):
+    rc, o, e = invoke("fit", fit_run["config"], "--json", "--set", 'start.method="grid"', "--set", "start.points=5")
+    assert rc == 0, e
+    r = json.loads(o)
+    st = r["start"]
+    assert st["mode"] == "frozen" and st["n_points"] == 25 and st["basins"] and r["converged"]
+    assert st["basins"][0]["loss"] >= r["loss"]
+    for n, v in fit_run["report"]["params"].items():
+        assert abs(r["params"][n] - v) < 0.1 * fit_run["report"]["stderr"][n], n
+
+
 def test_fit_output_file_and_resume(fit_run):
     from diffsph.fit.fitfile import read_fit_file
 

@@ -54,6 +54,12 @@ Layout (every key but the experiments' ``name``/``scene``/``curve`` has a defaul
     gtol = 1e-8
     jac = "fwd"
 
+    [start]                      # a global start before the first stage (diffsph.fit.start)
+    method = "none"              # none | grid
+    mode = ""                    # frozen | coupled ('' = the first stage's)
+    points = 7                   # per free parameter, cell centres of its bounds (or axes = ["K=1e5:1e6:9:log", ...])
+    starts = 1                   # run the first stage from this many of the grid's lowest basins, keep the best
+
     [uncertainty]
     kind = "fisher"              # fisher | sandwich
     profile = false              # also profile-likelihood intervals (non-linear models)
@@ -88,6 +94,7 @@ from ..burn.rates import BurnParams
 from ..scenes.load import coerce_key
 from ..scenes.schema import SCHEMA
 from .experiment import ALIASES, PARAM_NAMES, ExperimentSpec, canonical_name
+from .start import start_axes
 from .transforms import ParamSpace, ParamSpec
 
 __all__ = ["FIT_SCHEMA", "PARAM_KEYS", "EXPERIMENT_KEYS", "ParamDef", "FitConfig", "load_fit_config",
@@ -172,6 +179,19 @@ FIT_SCHEMA: dict[str, dict[str, Key]] = {
     # docs/fitting.md, end of "Methods"), 1.0 (minimize's own, robust from far starts) for the coupled polish
     "optimizer": _opt_keys(50, 1e-8, 1e-10, 0.3),
     "polish": _opt_keys(4, 1e-6, 1e-8, 1.0),
+    # a global start before the first stage (diffsph.fit.start): none, or a coarse vmapped grid
+    "start": {
+        "method": Key("str", "none", "global start: none | grid (the loss on a coarse grid, LM from its best "
+                      "basins)", choices=("none", "grid")),
+        "mode": Key("str", "", "fidelity of the start grid: frozen | coupled ('' = the first stage's)",
+                    choices=("", "frozen", "coupled")),
+        "points": Key("int", 7, "grid points per free parameter (cell centres of its bounds)", _pos),
+        "axes": Key("strs", [], "explicit axes NAME=LO:HI:N[:log] instead (every free parameter)"),
+        "batch_size": Key("int", 0, "grid points per vmapped batch (0: 1024 frozen, 64 coupled)", _nonneg),
+        "starts": Key("int", 1, "run the first stage from this many of the lowest basins; keep the best", _pos),
+        "basin_dchi2": Key("float", 10.0, "flag another basin whose grid loss is within this chi^2 (units of "
+                           "s^2) of the best grid point", _pos),
+    },
     "uncertainty": {
         "kind": Key("str", "fisher", "covariance estimate", choices=("fisher", "sandwich")),
         "profile": Key("bool", False, "also profile-likelihood intervals (diffsph.fit.profile; costs ~10-20 "
@@ -244,6 +264,8 @@ class FitConfig:
     polish: dict
     uncertainty: dict
     experiments: list  # ExperimentSpec
+    start: dict = dataclasses.field(default_factory=lambda: {k: copy.deepcopy(v.default)
+                                                             for k, v in FIT_SCHEMA["start"].items()})
 
     @property
     def mode(self) -> str:
@@ -275,7 +297,7 @@ class FitConfig:
 
     def to_dict(self) -> dict:
         return dict(fit=self.fit, burn=self.burn, params=[dataclasses.asdict(p) for p in self.params],
-                    optimizer=self.optimizer, polish=self.polish, uncertainty=self.uncertainty,
+                    optimizer=self.optimizer, polish=self.polish, uncertainty=self.uncertainty, start=self.start,
                     experiments=[dataclasses.asdict(e) for e in self.experiments])
 
 
@@ -337,6 +359,7 @@ def parse_fit_config(text: str, where: str = "<fit config>", base_dir=None, over
         opt["lambda0"] = FIT_SCHEMA["polish"]["lambda0"].default
     pol = _table(raw.get("polish", {}), "polish", FIT_SCHEMA["polish"], where)
     unc = _table(raw.get("uncertainty", {}), "uncertainty", FIT_SCHEMA["uncertainty"], where)
+    start = _table(raw.get("start", {}), "start", FIT_SCHEMA["start"], where)
     burn = _burn_section(raw.get("burn", {}), where)
     stages = ("optimizer",) + (("polish",) if fit["mode"] == "frozen+coupled" else ())
     for name, s in zip(stages, (opt, pol)):
@@ -421,8 +444,11 @@ def parse_fit_config(text: str, where: str = "<fit config>", base_dir=None, over
         elif isinstance(init, list) and len(init) == 1:
             init = init[0]
         params.append(ParamDef(canon, init, float(lo), float(hi), scale, bool(shared)))
+    if start["method"] == "grid":
+        start_axes(ParamSpace([ParamSpec(p.name, p.init, p.lo, p.hi, p.scale, p.shared) for p in params],
+                              n_experiments=n_exp), start)
     return FitConfig(path=where, text=text, fit=fit, burn=burn, params=params, optimizer=opt, polish=pol,
-                     uncertainty=unc, experiments=experiments)
+                     uncertainty=unc, experiments=experiments, start=start)
 
 
 def _burn_section(raw, where) -> dict:

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import dataclasses
 import datetime as _dt
+import math
 import sys
 import time
 from typing import Optional
@@ -38,7 +39,8 @@ from .optimize.stopping import StatTest
 from .problem import Problem
 from .profile import profile_intervals
 from .progress import ProgressBar
-from .report import add_profile, compare_modes, fit_report
+from .report import add_profile, basin_issues, compare_modes, fit_report
+from .start import grid_start
 from .uncertainty import fit_uncertainty
 
 __all__ = ["Problem", "FitOutcome", "run_fit", "EXIT"]
@@ -159,6 +161,10 @@ def run_fit(fc, *, out=None, resume=None, progress: bool = False, callback=None,
     z = space.z0()
     status = "ok"
     res = None
+    starts, start_rep = [z], None
+    if fc.start["method"] == "grid" and not (saved or {}).get("stages"):
+        g = grid_start(prob, fc.start, fc.start["mode"] or stages[0], log=log)
+        starts, start_rep = g["starts"], g["report"]
     for i, stage in enumerate(stages):
         s = _stage_settings(fc, i)
         method = s["method"]
@@ -183,8 +189,23 @@ def run_fit(fc, *, out=None, resume=None, progress: bool = False, callback=None,
         jac = prob.jac_arg(stage, s["jac"], s["fd_step"]) if method in ("lm",) else "fwd"
         if method == "optx-lm" and s["jac"] != "fwd":
             raise ConfigError(f"{'optimizer' if i == 0 else 'polish'}.method = \"optx-lm\" supports only jac = \"fwd\"")
-        res = minimize(method, r_fn, z, max_iter=max_iter, tol=s["tol"], gtol=s["gtol"], callback=cb,
-                       jac=jac, has_aux=True, args=data, space=space, options=_options(method, s, prob, stage), **kw)
+        opts = _options(method, s, prob, stage)
+        if i == 0 and len(starts) > 1:
+            # multistart from the start grid's basins: each run silently, the lowest end point is the stage
+            runs = [minimize(method, r_fn, z0, max_iter=max_iter, tol=s["tol"], gtol=s["gtol"], jac=jac,
+                             has_aux=True, args=data, space=space, options=opts) for z0 in starts]
+            best = min(range(len(runs)), key=lambda k: runs[k].loss if math.isfinite(runs[k].loss) else math.inf)
+            start_rep["runs"] = [dict(start_loss=float(start_rep["start_losses"][k]), loss=float(r.loss),
+                                      reason=r.reason, forward_evals=int(r.forward_evals),
+                                      params={n: float(v) for n, v in zip(space.names, r.theta)})
+                                 for k, r in enumerate(runs)]
+            start_rep["chosen"] = int(best)
+            res = runs[best]
+            cb.close()
+        else:
+            z_i = starts[0] if i == 0 else z
+            res = minimize(method, r_fn, z_i, max_iter=max_iter, tol=s["tol"], gtol=s["gtol"], callback=cb,
+                           jac=jac, has_aux=True, args=data, space=space, options=opts, **kw)
         wall = time.perf_counter() - t0
         if prev is not None and prev.get("done"):
             res = _restore_reason(res, prev)
@@ -223,6 +244,9 @@ def run_fit(fc, *, out=None, resume=None, progress: bool = False, callback=None,
         except KeyboardInterrupt:
             prof = None
     report = fit_report(fc, prob, res, final_stage, unc, stage_reports, status, wall_fit)
+    if start_rep is not None:
+        report["start"] = start_rep
+        report.setdefault("issues", []).extend(basin_issues(start_rep, report, fc.start["basin_dchi2"]))
     if prof is not None:
         add_profile(report, prof)
         report["profile_wall_s"] = time.perf_counter() - t_start - wall_fit

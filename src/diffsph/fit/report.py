@@ -13,7 +13,7 @@ from ..burn.rates import R_MOL
 from .experiment import burn_params
 from .profile import profile_issues
 
-__all__ = ["fit_report", "add_profile", "compare_modes"]
+__all__ = ["fit_report", "add_profile", "compare_modes", "basin_issues"]
 
 
 def _tau_cloud(prob, theta, names) -> list:
@@ -105,4 +105,40 @@ def compare_modes(prob, stage_results) -> dict:
         cf = np.asarray(aux["curves"][k]) - float(np.asarray(aux["baseline"])[k])
         diffs[e.name] = float(np.linalg.norm(cf - cc) / max(np.linalg.norm(cc), 1e-300))
     out["curve_rel_l2_difference"] = diffs
+    return out
+
+
+def basin_issues(start_rep, report, dchi2) -> list:
+    """``other_basin`` issues: basins of the start grid (:mod:`diffsph.fit.start`) other than the one nearest
+    the fitted point whose grid loss is within ``dchi2`` of chi^2 (units of s^2; the residual variance when
+    the curves carry no sigma) of the best grid point. Grid losses are coarse: a basin's own minimum lies
+    at or below its grid value."""
+    rows = start_rep.get("basins") or []
+    if len(rows) < 2:
+        return []
+    s2 = float(report.get("reduced_chi2", 1.0)) if not report.get("sigma_known", True) else 1.0
+    final = report["params"]
+
+    def dist(row):
+        d = 0.0
+        for n, v in row["params"].items():
+            f = final.get(n)
+            if f is None or not (v > 0 and f > 0):
+                continue
+            ax = start_rep["axes"][n]
+            span = math.log(ax["hi"] / ax["lo"]) if ax["log"] else ax["hi"] - ax["lo"]
+            d += ((math.log(v / f) if ax["log"] else v - f) / max(span, 1e-300)) ** 2
+        return d
+
+    home = min(range(len(rows)), key=lambda k: dist(rows[k]))
+    best = rows[0]["loss"]
+    out = []
+    for k, row in enumerate(rows):
+        gap = 2.0 * (row["loss"] - best) / s2
+        if k != home and gap <= dchi2:
+            where = ", ".join(f"{n}={v:.4g}" for n, v in row["params"].items())
+            out.append(dict(kind="other_basin", params=list(row["params"]),
+                            message=f"the start grid has another basin at {where} (grid loss {row['loss']:.6g}, "
+                                    f"chi^2 {gap:+.3g} from the best grid point): the data admit it; refit from "
+                                    f"there (params.NAME.init, or start.starts > 1) and compare the losses"))
     return out
