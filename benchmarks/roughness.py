@@ -51,16 +51,29 @@ VARIANTS = {
     "no_exposure": ["fit.exposure=0.0"],
     # K&V: the initial diameter in eq. (13): no shrinking, no burnout in finite time
     "no_burnout": ['burn.kv_diameter="initial"'],
-    # wider cloud windows (gas particles beyond the kernel support add exact zeros)
-    "wide_window": ['fit.overrides=["numerics.dx=8e-3","numerics.window=16"]'],
+    # wider cloud windows (gas particles beyond the kernel support add exact zeros; the default is 16)
+    "wide_window": ['fit.overrides=["numerics.dx=8e-3","numerics.window=24"]'],
+    # a wider cloud-cloud index stencil (cloud density, volume fraction): 12 neighbours a side instead of 6
+    "wide_stencil": ['fit.overrides=["numerics.dx=8e-3","numerics.cloud_stencil=12"]'],
+    # the cloud density at the mid-point from the sorted mid-point positions / in index order
+    "sorted_order": ['fit.overrides=["numerics.dx=8e-3","numerics.cloud_order=sorted"]'],
+    "index_order": ['fit.overrides=["numerics.dx=8e-3","numerics.cloud_order=index"]'],
+    # the cloud's density at a parcel from the gas-side volume fraction (the gas's resolution)
+    "gas_density": ['fit.overrides=["numerics.dx=8e-3","numerics.cloud_density=gas"]'],
 }
 
 
-def offsets():
+#: the uniform lines (half-widths) of a full and of a quick scan
+LINES = {False: (1e-4, 1e-3, 1e-2), True: (1e-4,)}
+
+
+def offsets(quick=False):
+    """Relative offsets of one parameter's scan: a few single steps and the uniform 13-point lines."""
     import numpy as np
 
-    e = [s * a for a in (1e-7, 1e-6, 1e-5, 1e-1) for s in (-1.0, 1.0)]
-    for a in (1e-4, 1e-3, 1e-2):
+    singles = (1e-7, 1e-6, 1e-5, 1e-3, 1e-2) if quick else (1e-7, 1e-6, 1e-5, 1e-1)
+    e = [s * a for a in singles for s in (-1.0, 1.0)]
+    for a in LINES[quick]:
         e += list(np.linspace(-a, a, 13))
     e = sorted(set(float(np.round(x, 15)) for x in e))
     return np.asarray(e)
@@ -74,6 +87,7 @@ def main(argv=None):
                     help="further fit-config overrides (section.key=value), recorded in the output")
     ap.add_argument("--batch", type=int, default=16)
     ap.add_argument("--tag", default="", help="suffix of the output file")
+    ap.add_argument("--quick", action="store_true", help="steps 1e-7, 1e-6, 1e-5, 1e-3, 1e-2 and the 1e-4 line only")
     a = ap.parse_args(argv)
 
     import jax
@@ -116,7 +130,7 @@ def main(argv=None):
                                    n_linear=prob.n_linear, dtheta_dz_diag=D, theta=th_c, names=names)
     se = np.asarray(unc.stderr, float)
 
-    eps = offsets()
+    eps = offsets(a.quick)
     pts, where = [], []
     for i in range(len(names)):
         for e in eps:
@@ -141,7 +155,7 @@ def main(argv=None):
         at = {round(float(e), 15): k for k, e in enumerate(e_i)}
         h = th_c[i]
         lines = {}
-        for half in (1e-4, 1e-3, 1e-2):
+        for half in LINES[a.quick]:
             ks = [at[round(float(e), 15)] for e in np.linspace(-half, half, 13)]
             x, y = e_i[ks] / half, L_i[ks]
             out = {}
@@ -163,10 +177,10 @@ def main(argv=None):
         per[n] = dict(centre=float(h), stderr=float(se[i]), stderr_rel=float(se[i] / abs(h)), lines=lines,
                       ad_vs_fd=fd)
         r1 = lines["0.0001"]["deg2"]
-        r2 = lines["0.01"]["deg4"]
+        r2 = lines.get("0.01", {}).get("deg4", {"std": float("nan")})
         C.log(f"  {n}: spread about a quadratic on +-1e-4 {r1['std']:.2e} (max {r1['max']:.2e}); about a quartic on "
               f"+-1e-2 {r2['std']:.2e}; AD vs FD " + ", ".join(f"{d['step']:.0e}: {d['jac_rel_err']:.1e}" for d in fd))
-    out = dict(C.header(False), benchmark="roughness", definitions=__doc__, model=a.model, variant=a.variant,
+    out = dict(C.header(a.quick), benchmark="roughness", definitions=__doc__, model=a.model, variant=a.variant,
                overrides=over, centre=dict(zip(names, th_c.tolist())), loss_centre=0.5 * float(r_c @ r_c),
                n_points=prob.n_points, dt_s=prob.experiments[0].model.dt, stderr=dict(zip(names, se.tolist())),
                per_param=per, wall=dict(inert_s=t_inert, jacfwd_s=t_jac, scan_s=t_scan, n_runs=len(Z),

@@ -125,3 +125,41 @@ def test_profile_reports_a_better_point_than_an_unconverged_optimum():
     assert L_best - L_off == pytest.approx(prof["a"]["min_dL"], rel=1e-6)  # best_theta is where it was seen
     kinds = [i["kind"] for i in profile_issues(prof, dict(zip(space.names, unc.stderr)))]
     assert "better_point" in kinds
+
+
+def _loss_batch(residual):
+    import jax
+
+    return jax.jit(jax.vmap(lambda z, d: 0.5 * jnp.sum(residual(z, d)[0] ** 2), in_axes=(0, None)))
+
+
+def test_gn_screen_passes_a_linear_model_and_flags_a_curved_one():
+    """The screen's ratio is exactly 1 at both ends of every Gauss-Newton interval of a linear model
+    (correlated parameters included: the ends lie along the conditional optimum); for the exp(t) model
+    with a large relative error the rise at the ends is asymmetric and the parameter is flagged."""
+    from diffsph.fit.profile import gn_screen
+
+    rng = np.random.default_rng(3)
+    sigma = 0.05
+    y = 0.3 + 1.7 * X + sigma * rng.standard_normal(X.size)
+    space = ParamSpace([ParamSpec("a", 0.0, -1e3, 1e3), ParamSpec("b", 1.0, -1e3, 1e3)])
+
+    def residual(z, data):
+        from diffsph.fit.transforms import from_unconstrained
+
+        th = from_unconstrained(space, z)
+        return (th[0] + th[1] * X - data) / sigma, {}
+
+    res, unc = _fit(space, residual, jnp.asarray(y))
+    assert abs(unc.corr[0, 1]) > 0.8
+    sc = gn_screen(_loss_batch(residual), res.z, float(res.loss), unc.cov_z, 1.0, jnp.asarray(y), names=space.names)
+    for n in space.names:
+        assert sc[n]["rho_lower"] == pytest.approx(1.0, rel=1e-3) and sc[n]["rho_upper"] == pytest.approx(1.0, rel=1e-3)
+        assert not sc[n]["flagged"]
+    # curved: y = exp(t) + noise with sigma 0.5 on 40 points at exp(t) = 0.25: a 40 % relative error in exp(t)
+    y2 = 0.25 + 0.5 * np.random.default_rng(5).standard_normal(X.size)
+    space1, residual1 = _one_parameter(jnp.exp, -1.0, 0.5)
+    res1, unc1 = _fit(space1, residual1, jnp.asarray(y2))
+    sc1 = gn_screen(_loss_batch(residual1), res1.z, float(res1.loss), unc1.cov_z, 1.0, jnp.asarray(y2))
+    d = sc1["theta[0]"]
+    assert d["flagged"] and (d["rho_lower"] < 1 / 1.5 ** 2 or d["rho_upper"] > 1.5 ** 2)

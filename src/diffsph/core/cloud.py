@@ -14,7 +14,11 @@ particles with the same weights (:mod:`.exchange`).
 Void fractions. theta_d at gas particle b: sum_j (m_j / rho_mat) W(x_b - x_j, h_b) (scattered
 from the windows); at cloud particle j: rho^_d,j / rho_mat with rho^_d,j = sum_i m_i W(x_j - x_i, h_j)
 over the cloud stencil (mirror ghosts at walls; h_j = eta_d (x_{j+1} - x_{j-1}) / 2, at a free cloud edge
-eta_d (x_2 - x_0) / 2). The gas sees theta_g = 1 - theta_d (eq. 1).
+eta_d (x_2 - x_0) / 2). The gas sees theta_g = 1 - theta_d (eq. 1). With ``density = "gas"``
+(``numerics.cloud_density``) the cloud's bulk density at parcel j is instead the gas-side volume
+fraction interpolated with the parcel's own window weights, rho^_d,j = rho_mat sum_b omega_jb
+theta_d,b: on the gas's resolution, and smooth in the parcel positions also where parcels cross
+(the smoothing lengths h_j, used by the collision term, stay the cloud stencil's).
 """
 from __future__ import annotations
 
@@ -40,7 +44,30 @@ class CloudGeom(NamedTuple):
 
 
 def _cloud_self(d: Dust, dm, model):
-    """Cloud-cloud number density and smoothing lengths on the index stencil (mirror ghosts)."""
+    """Cloud-cloud number density and smoothing lengths on the index stencil (mirror ghosts), in the
+    parcels' order (``dm.self_order``).
+
+    The cloud is kept sorted by its end-of-step positions (:mod:`.exchange`), but this is evaluated at
+    the mid-point positions, where two pressureless parcels that cross within the first half of a step
+    are out of order: their gap is negative, and so may be the smoothing length (and the kernel sum).
+    Whether a crossing falls in the first or the second half of a step is a discrete event, so the
+    run is then a discontinuous function of everything that moves the crossing (the burn parameters;
+    forward-mode and finite-difference derivatives of the coupled loss then disagree, docs/fitting.md).
+    ``self_order = "sorted"`` sorts the positions given first (the sorted positions, their gaps and
+    the kernel sums are continuous in the positions) and returns the results in the parcels' order;
+    ``"index"`` (default) takes the index order as it is.
+    """
+    if dm.self_order == "sorted":
+        order = jnp.argsort(d.x, stable=True)
+        inv = jnp.zeros_like(order).at[order].set(jnp.arange(order.shape[0]))
+        rho_hat, h, ok, xp, hp = _cloud_self_ordered(d._replace(x=d.x[order], m=d.m[order]), dm, model)
+        return rho_hat[inv], h[inv], ok[inv], xp, hp
+    if dm.self_order != "index":
+        raise ValueError(f"self_order must be 'sorted' or 'index', got {dm.self_order!r}")
+    return _cloud_self_ordered(d, dm, model)
+
+
+def _cloud_self_ordered(d: Dust, dm, model):
     K, G, M = dm.K_d, dm.K_d + 1, d.x.shape[0]
     ker = get_kernel(model.gas.kernel)
     pad = lambda q, kind="s": bnd.pad(q, G, model.bc, kind, model.x_min, model.x_max)
@@ -111,6 +138,11 @@ def _cloud_geometry(g: Gas, d: Dust, geom, model) -> CloudGeom:
     vol = d.m / dm.rho_mat
     theta_gas = jnp.zeros_like(g.x).at[idx].add(vol[:, None] * kw)
     rho_hat_d, h_d, ok_d, _, _ = _cloud_self(d, dm, model)
+    if dm.density == "gas":
+        # the cloud's volume fraction at each parcel on the gas's resolution (module docstring)
+        rho_hat_d = dm.rho_mat * jnp.sum(w * theta_gas[idx], axis=1)
+    elif dm.density != "parcels":
+        raise ValueError(f"cloud density must be 'parcels' or 'gas', got {dm.density!r}")
     return CloudGeom(idx, w, theta_gas, rho_hat_d / dm.rho_mat, rho_hat_d, h_d, out_l & out_r, ok_d)
 
 

@@ -87,6 +87,8 @@ class DustModel:
     laws: object  # the gas-parcel laws (ParcelLawsProtocol; physics.laws.ParcelLaws)
     drag_heating: str = "gas"  # gas | split
     heat_release: float = 0.0  # [J/kg] released to the gas per kg burnt (0: the paper's equations)
+    self_order: str = "index"  # cloud density at the mid-point: index order | sorted positions (cloud._cloud_self)
+    density: str = "parcels"  # the cloud's density at a parcel: parcels (cloud-cloud kernel) | gas (cloud.py)
 
 
 @dataclass(frozen=True)

@@ -62,7 +62,8 @@ Layout (every key but the experiments' ``name``/``scene``/``curve`` has a defaul
 
     [uncertainty]
     kind = "fisher"              # fisher | sandwich
-    profile = false              # also profile-likelihood intervals (non-linear models)
+    profile = "auto"             # profile-likelihood intervals where Gauss-Newton's would be off by > 1.5x
+                                 # (a screen: the loss at the ends of each GN interval); always | never
 
     [[experiment]]
     name = "exp6"
@@ -194,8 +195,12 @@ FIT_SCHEMA: dict[str, dict[str, Key]] = {
     },
     "uncertainty": {
         "kind": Key("str", "fisher", "covariance estimate", choices=("fisher", "sandwich")),
-        "profile": Key("bool", False, "also profile-likelihood intervals (diffsph.fit.profile; costs ~10-20 "
-                                      "inner fits per parameter)"),
+        "profile": Key("str", "auto", "profile-likelihood intervals (diffsph.fit.profile; ~10-20 inner fits per "
+                       "parameter): auto (where the loss at the ends of a Gauss-Newton interval rises by more than "
+                       "1.5^2 times or less than 1/1.5^2 times what the linearisation predicts, i.e. where the two "
+                       "intervals would differ by more than 1.5x) | always (true) | never (false)",
+                       choices=("auto", "always", "never")),
+        "screen_factor": Key("float", 1.5, "profile = auto: the interval-width factor of the screen", _pos),
     },
 }
 
@@ -358,7 +363,11 @@ def parse_fit_config(text: str, where: str = "<fit config>", base_dir=None, over
         # evaluations on the O&H twin against 42 with 1.0; docs/fitting.md "Methods")
         opt["lambda0"] = FIT_SCHEMA["polish"]["lambda0"].default
     pol = _table(raw.get("polish", {}), "polish", FIT_SCHEMA["polish"], where)
-    unc = _table(raw.get("uncertainty", {}), "uncertainty", FIT_SCHEMA["uncertainty"], where)
+    unc_raw = raw.get("uncertainty", {})
+    if isinstance(unc_raw, dict) and isinstance(unc_raw.get("profile"), bool):
+        # the older boolean spelling: true = always, false = never
+        unc_raw = dict(unc_raw, profile="always" if unc_raw["profile"] else "never")
+    unc = _table(unc_raw, "uncertainty", FIT_SCHEMA["uncertainty"], where)
     start = _table(raw.get("start", {}), "start", FIT_SCHEMA["start"], where)
     burn = _burn_section(raw.get("burn", {}), where)
     stages = ("optimizer",) + (("polish",) if fit["mode"] == "frozen+coupled" else ())

@@ -37,9 +37,9 @@ from .fitfile import fingerprint, read_fit_file, write_fit_file
 from .optimize import minimize
 from .optimize.stopping import StatTest
 from .problem import Problem
-from .profile import profile_intervals
+from .profile import gn_screen, profile_intervals
 from .progress import ProgressBar
-from .report import add_profile, basin_issues, compare_modes, fit_report
+from .report import add_profile, add_screen, basin_issues, compare_modes, fit_report
 from .start import grid_start
 from .uncertainty import fit_uncertainty
 
@@ -235,20 +235,31 @@ def run_fit(fc, *, out=None, resume=None, progress: bool = False, callback=None,
         except KeyboardInterrupt:
             status, unc = "interrupted", None
     wall_fit = time.perf_counter() - t_start
-    prof = None
-    if status == "ok" and unc is not None and fc.uncertainty["profile"]:
+    prof, screen = None, None
+    pmode = fc.uncertainty["profile"]
+    if status == "ok" and unc is not None and pmode != "never":
         try:
-            prof = profile_intervals(prob.residual_fn(final_stage), res.z, float(res.loss), unc.cov_z, space=space,
-                                     args=prob.data(final_stage), delta=0.5 * float(unc.s2),
-                                     jac="fd" if final_stage == "coupled" else "fwd")
+            which = None
+            if pmode == "auto":
+                # profile only where the Gauss-Newton interval fails the screen (diffsph.fit.profile.gn_screen)
+                screen = gn_screen(prob.loss_batch(final_stage), res.z, float(res.loss), unc.cov_z, float(unc.s2),
+                                   prob.data(final_stage), fc.uncertainty["screen_factor"], list(space.names))
+                which = [i for i, n in enumerate(space.names) if screen[n]["flagged"]]
+            if which is None or which:
+                prof = profile_intervals(prob.residual_fn(final_stage), res.z, float(res.loss), unc.cov_z, space=space,
+                                         args=prob.data(final_stage), delta=0.5 * float(unc.s2), which=which,
+                                         jac="fd" if final_stage == "coupled" else "fwd")
         except KeyboardInterrupt:
             prof = None
     report = fit_report(fc, prob, res, final_stage, unc, stage_reports, status, wall_fit)
     if start_rep is not None:
         report["start"] = start_rep
         report.setdefault("issues", []).extend(basin_issues(start_rep, report, fc.start["basin_dchi2"]))
+    if screen is not None:
+        add_screen(report, screen, fc.uncertainty["screen_factor"])
     if prof is not None:
         add_profile(report, prof)
+    if screen is not None or prof is not None:
         report["profile_wall_s"] = time.perf_counter() - t_start - wall_fit
     if fc.mode == "frozen+coupled" and status == "ok" and "coupled" in stage_results:
         report["frozen_vs_coupled"] = compare_modes(prob, stage_results)

@@ -208,6 +208,14 @@ class Problem:
             self._res[key] = jax.jit(lambda z, data, h: _central(parts, cols, z, data, h))
         return self._res[key]
 
+    def loss_batch(self, mode: str):
+        """``(Z (B, p), data) -> (B,)``: the loss at a batch of points in z, one jitted ``vmap`` (cached)."""
+        key = ("loss_batch", mode)
+        if key not in self._res:
+            r = self.residual_fn(mode, "none")
+            self._res[key] = jax.jit(jax.vmap(lambda z, d: 0.5 * jnp.sum(r(z, d)[0] ** 2), in_axes=(0, None)))
+        return self._res[key]
+
     def theta_loss_fn(self, mode: str, names=None, remat: Optional[str] = None):
         """``(values (len(names),) per experiment stacked (n_exp, len(names)), data) -> (loss, curves)``
         in *physical* parameters (no transform) -- the grid evaluator."""

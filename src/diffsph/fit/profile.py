@@ -42,7 +42,7 @@ import numpy as np
 from .optimize import minimize
 from .transforms import ParamSpace, from_unconstrained
 
-__all__ = ["profile_intervals", "fd_jacobian"]
+__all__ = ["profile_intervals", "fd_jacobian", "gn_screen", "profile_issues"]
 
 
 def fd_jacobian(fun: Callable, rel_step: float = 1e-3, abs_step: float = 1e-3):
@@ -58,6 +58,40 @@ def fd_jacobian(fun: Callable, rel_step: float = 1e-3, abs_step: float = 1e-3):
         return ((R[:n] - R[n:]) / (2.0 * h[:, None])).T
 
     return jax.jit(J)
+
+
+def gn_screen(loss_batch: Callable, z_opt, loss_opt: float, cov_z, s2: float, args=None, factor: float = 1.5,
+              names=None) -> dict:
+    r"""Does the Gauss--Newton interval of each parameter deserve a profile? A screen at the ends of it.
+
+    For parameter i the linearisation puts the 1-sigma profile ends at ``z_opt +- c_i``, ``c_i =
+    cov_z[:, i] / sqrt(cov_z[i, i])`` (z_i moved by its error, the others to their conditional optimum),
+    and predicts the rise ``L - L_min = s^2 / 2`` there. The loss is evaluated at those 2p points (one
+    batch: ``loss_batch(Z (2p, p), args) -> (2p,)``); the ratio ``rho = (L - L_min) / (s^2/2)``. For a
+    quadratic profile the interval width scales as ``rho^(-1/2)``, so the two intervals differ by more
+    than ``factor`` when ``rho`` leaves ``[factor^-2, factor^2]``: then the parameter is ``flagged``. (The
+    loss along the linear valley bounds the profile from above; a rise below ``factor^-2`` means a
+    profile interval at least ``factor`` wider; a rise above ``factor^2`` may come from a curved valley,
+    which only the profile can tell.)
+
+    Returns ``{name: dict(rho_lower, rho_upper, flagged)}``; a parameter without a finite error is flagged.
+    """
+    z_opt = np.asarray(z_opt, float)
+    cov_z = np.asarray(cov_z, float)
+    p = z_opt.shape[0]
+    names = names or [f"theta[{i}]" for i in range(p)]
+    d = np.diag(cov_z)
+    ok = np.isfinite(d) & (d > 0) & np.all(np.isfinite(cov_z), axis=0)
+    C = np.where(ok[None, :], cov_z / np.sqrt(np.where(ok, d, 1.0))[None, :], 0.0)
+    Z = np.concatenate([z_opt[None, :] - C.T, z_opt[None, :] + C.T])
+    L = np.asarray(loss_batch(jnp.asarray(Z), args), float)
+    half = 0.5 * float(s2)
+    out = {}
+    for i in range(p):
+        lo, up = (L[i] - loss_opt) / half, (L[p + i] - loss_opt) / half
+        bad = not ok[i] or not all(math.isfinite(v) and factor ** -2 <= v <= factor ** 2 for v in (lo, up))
+        out[names[i]] = dict(rho_lower=float(lo), rho_upper=float(up), flagged=bool(bad))
+    return out
 
 
 def _insert(z_rest, i, zi):
@@ -160,7 +194,7 @@ def profile_intervals(residual_fn: Callable, z_opt, loss_opt: float, cov_z, *, s
     return out
 
 
-def profile_issues(prof: dict, stderr: dict, factor: float = 2.0) -> list:
+def profile_issues(prof: dict, stderr: dict, factor: float = 1.5) -> list:
     """Messages where the profile interval is open or much wider than the Gauss--Newton error."""
     msgs = []
     for n, pr in prof.items():
@@ -176,9 +210,9 @@ def profile_issues(prof: dict, stderr: dict, factor: float = 2.0) -> list:
                                      f"optimum within the search: {n} is not bounded by the data on that side"))
             continue
         se = stderr.get(n)
-        if se and pr["half_width"] > factor * se:
+        if se and (pr["half_width"] > factor * se or pr["half_width"] < se / factor):
             msgs.append(dict(kind="nonlinear", params=[n],
                              message=f"{n}: the profile-likelihood interval [{pr['lower']:.4g}, {pr['upper']:.4g}] is "
-                                     f"{pr['half_width'] / se:.1f}x wider than +-1 Gauss-Newton error ({se:.3g}): "
+                                     f"{pr['half_width'] / se:.2g}x the width of +-1 Gauss-Newton error ({se:.3g}): "
                                      f"the model is non-linear over the uncertainty; quote the profile interval"))
     return msgs

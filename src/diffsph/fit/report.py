@@ -13,7 +13,7 @@ from ..burn.rates import R_MOL
 from .experiment import burn_params
 from .profile import profile_issues
 
-__all__ = ["fit_report", "add_profile", "compare_modes", "basin_issues"]
+__all__ = ["fit_report", "add_profile", "add_screen", "compare_modes", "basin_issues"]
 
 
 def _tau_cloud(prob, theta, names) -> list:
@@ -59,6 +59,10 @@ def fit_report(fc, prob, res, stage, unc, stage_reports, status, wall) -> dict:
         burn_model=fc.fit["burn_model"],
     )
     if unc is not None:
+        # the reported 1-sigma intervals: theta +- Gauss-Newton error, replaced by the profile-likelihood
+        # interval where one is computed (add_profile)
+        rep["intervals"] = {n: dict(lower=float(v - e), upper=float(v + e), kind="gauss-newton")
+                            for n, v, e in zip(names, res.theta, unc.stderr)}
         rep["reduced_chi2"] = float(unc.reduced_chi2)
         rep["dof"] = int(unc.dof)
         rep["issues"] = [dict(kind=i.kind, params=list(i.params), message=i.message) for i in unc.issues]
@@ -81,11 +85,28 @@ def fit_report(fc, prob, res, stage, unc, stage_reports, status, wall) -> dict:
 
 
 def add_profile(report, prof) -> None:
-    """Profile-likelihood intervals into the report (``profile``, ``stderr_profile``, issues)."""
+    """Profile-likelihood intervals into the report (``profile``, ``stderr_profile``, issues; the
+    reported ``intervals`` of those parameters become the profile ones)."""
     report["profile"] = {n: {k: v for k, v in d.items() if k != "points"} | {"points": [list(q) for q in d["points"]]}
                          for n, d in prof.items()}
     report["stderr_profile"] = {n: d["half_width"] for n, d in prof.items()}
     report.setdefault("issues", []).extend(profile_issues(prof, report["stderr"]))
+    for n, d in prof.items():
+        report.setdefault("intervals", {})[n] = dict(lower=d["lower"], upper=d["upper"], kind="profile likelihood")
+
+
+def add_screen(report, screen, factor) -> None:
+    """The Gauss--Newton screen (:func:`diffsph.fit.profile.gn_screen`) into the report, with a
+    ``gn_nonlinear`` issue for every parameter it flags."""
+    report["profile_screen"] = screen
+    for n, d in screen.items():
+        if d["flagged"]:
+            report.setdefault("issues", []).append(dict(
+                kind="gn_nonlinear", params=[n],
+                message=f"{n}: at the ends of its Gauss-Newton 1-sigma interval the loss rises "
+                        f"{d['rho_lower']:.3g} / {d['rho_upper']:.3g} times the linear prediction (outside "
+                        f"[{factor ** -2:.3g}, {factor ** 2:.3g}]): the Gauss-Newton error is not to be trusted; "
+                        f"the profile-likelihood interval is computed"))
 
 
 def compare_modes(prob, stage_results) -> dict:

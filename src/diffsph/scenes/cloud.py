@@ -48,7 +48,8 @@ def dust_model(cfg, window) -> DustModel:
     c, n, b = cfg["cloud"], cfg["numerics"], cfg["burn"]
     return DustModel(d0=c["diameter"], rho_mat=c["rho_material"], c_d=c["c_d"], window=window, K_d=n["cloud_stencil"],
                      eta_d=n["cloud_eta"], laws=parcel_laws(cfg), drag_heating=cfg["coupling"]["drag_heating"],
-                     heat_release=b["heat_release"])
+                     heat_release=b["heat_release"], self_order=n["cloud_order"],
+                     density=n["cloud_density"])
 
 
 def burn_settings(cfg) -> BurnSettings | None:

@@ -165,6 +165,16 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "cloud_stencil": Field("int", 6, "cloud-cloud neighbours per side (collision term, cloud density); neighbours "
                                "beyond the kernel support add exactly zero, so a wider stencil only costs time", pos),
         "window": Field("int", 0, "gas particles in each cloud particle's window (0 = automatic)", nonneg),
+        "cloud_order": Field("str", "index", "cloud density and smoothing lengths at the step's mid-point: in index "
+                             "order (the end-of-step order; parcels crossing in the first half step are out of "
+                             "order, a discrete event in the burn parameters) or from the sorted mid-point "
+                             "positions (continuous when parcels cross; docs/fitting.md, roughness)",
+                             choices=("sorted", "index")),
+        "cloud_density": Field("str", "parcels", "the cloud's bulk density at a parcel (the dust-to-gas ratio of the "
+                               "two-body relaxation, theta_d of the burn rates): parcels (cloud-cloud kernel, smoothing "
+                               "length from the gaps to the nearest parcels) | gas (the gas-side volume fraction "
+                               "interpolated with the parcel's window weights: on the gas's resolution)",
+                               choices=("parcels", "gas")),
         "checkpoint": Field("str", "step", "reverse-mode rematerialisation", choices=("none", "step")),
     },
 }

@@ -1,0 +1,168 @@
+#!/usr/bin/env python
+"""Do the reported intervals cover? Twin ensembles of synthetic experiment-6 records.
+
+One noiseless truth curve, ``--n`` camera records drawn from it with the shipped corruption
+(``fitting/make_synthetic.corrupt``: 20 kfps, 40 us exposure, 5 us jitter, 3 % baseline, 6 %
+multiplicative and 0.5 % read noise; seeds ``--seed0``, ``--seed0 + 1``, ...), each fitted with the shipped
+config (``fitting/exp6.toml`` for ``--model oh``, ``exp6_kv.toml`` for ``kv``) as ``diffsph fit`` runs it, in
+``--mode`` (frozen: the frozen stage alone; coupled: the shipped frozen+coupled protocol, or coupled alone
+with ``--start truth``). The truth is
+
+* ``--truth frozen``: the frozen model's own curve at the true parameters (an exact twin of the frozen
+  fit: it tests the intervals, not the model), or
+* ``--truth coupled``: the full reactive run of ``make_synthetic.simulate`` at the fit's resolution (the
+  shipped data's generator).
+
+Per record and free parameter: is the truth inside the reported 1-sigma interval (``report["intervals"]``:
+theta +- Gauss-Newton error, or the profile-likelihood interval where the fit computed one) and inside the
+2-sigma one (theta +- 2 errors; for a profile interval each side doubled)? Also the GN-only coverage and,
+``--profile-all``, the profile interval of every parameter at Delta chi^2 = 1 and 4 (frozen mode only).
+Summary: the fractions (with their binomial standard error). Acceptance (issue 14): 55-80 % inside 1 sigma,
+>= 90 % inside 2 sigma. The curves are synthetic (fitting/README.md); nothing here is measured data.
+
+    python benchmarks/coverage.py --model oh --mode frozen --n 30      # ~1 min per record on 2 shared cores
+    python benchmarks/coverage.py --model kv --mode coupled --n 10 --truth coupled
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import tempfile
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+sys.path.insert(0, HERE)
+sys.path.insert(0, os.path.join(ROOT, "fitting"))
+
+CASES = {"kv": ("exp6_kv", "exp6_kv.toml"), "oh": ("exp6", "exp6.toml")}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--model", choices=sorted(CASES), default="oh")
+    ap.add_argument("--mode", choices=("frozen", "coupled"), default="frozen")
+    ap.add_argument("--truth", choices=("frozen", "coupled"), default=None,
+                    help="default: the fit's mode")
+    ap.add_argument("--start", choices=("config", "truth"), default="config")
+    ap.add_argument("--n", type=int, default=30)
+    ap.add_argument("--seed0", type=int, default=2000)
+    ap.add_argument("--set", dest="extra", action="append", default=[], help="further fit-config overrides")
+    ap.add_argument("--profile-all", action="store_true", help="frozen: profile every parameter at 1 and 2 sigma")
+    ap.add_argument("--tag", default="")
+    a = ap.parse_args(argv)
+    truth_kind = a.truth or a.mode
+
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    import numpy as np
+
+    import _common as C
+    import make_synthetic as MS
+    from diffsph.fit.config import load_fit_config
+    from diffsph.fit.data import Curve
+    from diffsph.fit.driver import run_fit
+    from diffsph.fit.experiment import burn_params
+    from diffsph.fit.history import reflection_time
+    from diffsph.fit.problem import Problem
+    from diffsph.fit.profile import profile_intervals
+
+    name, cfg_name = CASES[a.model]
+    scene, model, truth, _ = MS.TRUTH[name]
+    cfg_path = os.path.join(ROOT, "fitting", cfg_name)
+    over = [f'fit.mode="{a.mode}"' if a.mode == "frozen" else 'fit.mode="frozen+coupled"'] + list(a.extra)
+    if a.start == "truth":
+        over = ['fit.mode="coupled"' if a.mode == "coupled" else 'fit.mode="frozen"'] + list(a.extra)
+    fc0 = load_fit_config(cfg_path, over)
+    names = fc0.names
+    if a.start == "truth":
+        fc0 = load_fit_config(cfg_path, over + [f"params.{n}.init={float(truth[n])!r}" for n in names])
+    t0 = time.perf_counter()
+    if truth_kind == "coupled":
+        cfg, smodel, t_sim, rate, p_sensors, burnt = MS.simulate(scene, MS.scene_overrides(model, truth),
+                                                                 t_end=5.6e-3 + MS.T_DATA[1] + 0.3e-3)
+        t_ref = reflection_time(t_sim, p_sensors, smodel, cfg)
+    else:
+        # the frozen model's curve at the truth on its record grid (nothing burns before the start record)
+        prob0 = Problem(fc0, curves=None).prepare()
+        e = prob0.experiments[0]
+        g = e.grid_fn("frozen")
+        vals = np.asarray([float(truth[n]) for n in names])
+        I = np.asarray(g(burn_params(e.base_params, names, vals), e.frozen_data()))
+        t_sim = np.concatenate([[0.0], e.t0 + e.history.dt_rec * np.arange(I.shape[0])])
+        rate = np.concatenate([[0.0], I])
+        t_ref = float(e.t_ref)
+        burnt = math.nan
+    C.log(f"{a.model}: {truth_kind} truth in {time.perf_counter() - t0:.0f} s; fits in {a.mode} mode, start {a.start}")
+    rows = []
+    for k in range(a.n):
+        seed = a.seed0 + k
+        t, y, sd, _ = MS.corrupt(t_sim, rate, t_ref, np.random.default_rng(seed))
+        curve = Curve(t=np.asarray(t, float), y=np.asarray(y, float), sigma=np.asarray(sd, float),
+                      source=f"synthetic twin seed {seed}")
+        t1 = time.perf_counter()
+        prob = Problem(fc0, curves=[curve])
+        out = run_fit(fc0, problem=prob)
+        rep = out.report
+        row = dict(seed=seed, loss=rep["loss"], converged=rep["converged"], reason=rep["reason"],
+                   convergence=rep.get("convergence"), forward_evals=rep["forward_evals"],
+                   wall_s=time.perf_counter() - t1, params=rep["params"], stderr=rep["stderr"],
+                   intervals=rep.get("intervals"), screen=rep.get("profile_screen"),
+                   issues=[i["kind"] for i in rep.get("issues", [])])
+        inside = {}
+        for n in names:
+            v, se, tv = rep["params"][n], rep["stderr"][n], float(truth[n])
+            iv = rep["intervals"][n]
+            lo1, up1 = iv["lower"], iv["upper"]
+            if iv["kind"] == "gauss-newton":
+                lo2, up2 = v - 2 * se, v + 2 * se
+            else:
+                lo2 = None if lo1 is None else v - 2 * (v - lo1)
+                up2 = None if up1 is None else v + 2 * (up1 - v)
+
+            def within(lo, up):
+                return bool((lo is None or lo <= tv) and (up is None or tv <= up))
+
+            inside[n] = dict(one=within(lo1, up1), two=within(lo2, up2), kind=iv["kind"],
+                             gn_one=abs(v - tv) <= se, gn_two=abs(v - tv) <= 2 * se, pull=(v - tv) / se)
+            if a.profile_all and a.mode == "frozen":
+                res, unc = out.result, out.uncertainty
+                for tag, delta in (("one", 0.5), ("two", 2.0)):
+                    pr = profile_intervals(prob.residual_fn("frozen"), res.z, float(res.loss), unc.cov_z,
+                                           space=prob.space, args=prob.data("frozen"), delta=delta * unc.s2,
+                                           which=[list(prob.names).index(n)], jac="fwd")[n]
+                    inside[n][f"profile_{tag}"] = within(pr["lower"], pr["upper"])
+        row["inside"] = inside
+        rows.append(row)
+        C.log(f"seed {seed}: " + ", ".join(
+            f"{n} = {rep['params'][n]:.5g} +- {rep['stderr'][n]:.3g} (pull {inside[n]['pull']:+.2f}, "
+            f"{inside[n]['kind']}, 1s {'in' if inside[n]['one'] else 'OUT'})" for n in names)
+              + f"; {rep['reason']}, {rep['forward_evals']} evals, {row['wall_s']:.0f} s")
+    summ = dict(n=len(rows), converged=sum(bool(r["converged"]) for r in rows))
+    for n in names:
+        d = {}
+        for key in ("one", "two", "gn_one", "gn_two", "profile_one", "profile_two"):
+            vals = [r["inside"][n][key] for r in rows if key in r["inside"][n]]
+            if vals:
+                f = sum(vals) / len(vals)
+                d[key] = dict(fraction=f, se=math.sqrt(max(f * (1 - f), 1e-12) / len(vals)), n=len(vals))
+        pulls = np.asarray([r["inside"][n]["pull"] for r in rows])
+        d["pull_mean"], d["pull_std"] = float(np.mean(pulls)), float(np.std(pulls, ddof=1)) if len(pulls) > 1 else None
+        d["profiled"] = sum(r["inside"][n]["kind"] != "gauss-newton" for r in rows)
+        summ[n] = d
+        C.log(f"{n}: inside 1 sigma {d['one']['fraction']:.2f}, 2 sigma {d['two']['fraction']:.2f} (GN only "
+              f"{d['gn_one']['fraction']:.2f} / {d['gn_two']['fraction']:.2f}); pulls {d['pull_mean']:+.2f} +- "
+              f"{d['pull_std']}; profiled on {d['profiled']}")
+    out = dict(C.header(False), benchmark="coverage", definitions=__doc__, model=a.model, mode=a.mode,
+               truth_kind=truth_kind, start=a.start, truth=truth, overrides=over, burnt_fraction=burnt,
+               rows=rows, summary=summ, loadavg_after=C.loadavg())
+    tail = f"_{a.tag}" if a.tag else ""
+    C.write_json(out, os.path.join(HERE, "results", f"coverage_{a.model}_{a.mode}_{truth_kind}_{a.start}{tail}.json"))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
