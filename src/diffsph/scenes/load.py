@@ -73,17 +73,30 @@ def load_scene(name_or_path: str, overrides: list | tuple = ()) -> dict:
     ``(label, {section: {key: value}})`` of typed values (how the fit config hands its burn section
     to the scene: numbers stay numbers); ``label`` names the source in error messages.
     """
+    if not str(name_or_path).strip():
+        raise ConfigError("no scene given: a built-in scene name (`diffsph scenes`) or a TOML file")
     p = Path(name_or_path)
     if p.suffix == ".toml" or p.exists():
         if not p.exists():
             raise ConfigError(f"scene file {name_or_path} does not exist")
-        text, where = p.read_text(), str(p)
+        if not p.is_file():
+            raise ConfigError(f"scene {name_or_path}: not a file")
+        try:
+            text, where = p.read_text(encoding="utf-8"), str(p)
+        except (OSError, UnicodeDecodeError) as e:
+            raise ConfigError(f"scene file {name_or_path}: cannot read it as TOML text ({e})") from None
     else:
         f = resources.files("diffsph") / "scenes" / f"{name_or_path}.toml"
         if not f.is_file():
             raise ConfigError(f"unknown scene {name_or_path!r} (built-in: {', '.join(builtin_scenes())})")
         text, where = f.read_text(), f"scene {name_or_path}"
-    cfg = merge(defaults(), _read_toml(text, where), where)
+    raw = _read_toml(text, where)
+    if not isinstance(raw.get("scene"), dict) or "kind" not in raw["scene"]:
+        # a file without it silently became the default Riemann problem with equal states
+        raise ConfigError(f"{where}: a scene file must name its kind in a [scene] table "
+                          f"(kind = {' | '.join(SCHEMA['scene']['kind'].choices)}); "
+                          "start from `diffsph show sod > my.toml`")
+    cfg = merge(defaults(), raw, where)
     for o in overrides:
         if isinstance(o, str):
             cfg = merge(cfg, parse_override(o), f"--set {o}")
