@@ -4,7 +4,10 @@
 Each curve is produced by the *full* reactive two-phase simulation (the simulator's own stepper,
 ``diffsph.core.integrator.start``/``advance``, with the burn model on from the membrane rupture and the
 scene's own time step -- not the fit's frozen or coupled shortcuts) at stated "true" burn
-parameters, at the fit's resolution, and then corrupted the way a high-speed camera record is:
+parameters, at a finer resolution than the fit's (``--dx``, default the scenes' own dx = 4 mm; the
+fits run at 8 mm: a real record was not made at the model's resolution either, so the twin carries
+the model's discretisation error, issue 14 item 5), and then corrupted the way a high-speed camera
+record is:
 
 1. the model intensity is the cloud's total burn rate (record ``burn_rate``, every ~1 us);
 2. frames at ``FPS`` = 20 000 frames/s with a random phase, each frame's exposure centre
@@ -22,8 +25,9 @@ as measured in the same run (``t_reflection_s`` of the run summary).  Each CSV s
 
 Usage (from the repository root; ~1 min per curve on two cores)::
 
-    python fitting/make_synthetic.py            # all curves
+    python fitting/make_synthetic.py            # all curves, dx = 4 mm (~4 min each on two cores)
     python fitting/make_synthetic.py exp6 exp6_kv
+    python fitting/make_synthetic.py exp6 --dx 2e-3 --noiseless /tmp/truth   # + the noiseless model curve (npz)
 """
 from __future__ import annotations
 
@@ -39,8 +43,10 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 DATA = HERE / "data"
 
-#: the fit's resolution (fitting/*.toml use the same overrides)
-RESOLUTION = ["numerics.dx=8e-3"]
+#: the fit's resolution (fitting/*.toml: fit.overrides)
+FIT_DX = 8e-3
+#: the data's resolution (default of --dx): the scenes' own dx, finer than the fit's
+DATA_DX = 4e-3
 FPS = 20_000.0
 EXPOSURE = 40e-6
 JITTER = 5e-6
@@ -64,12 +70,12 @@ TRUTH = {
 FIXED_PRESET = "test4"
 
 
-def scene_overrides(model: str, truth: dict) -> list:
+def scene_overrides(model: str, truth: dict, dx: float = DATA_DX) -> list:
     from diffsph.burn.presets import preset
 
     base = preset(FIXED_PRESET)._asdict()
     base.update(truth)
-    ov = list(RESOLUTION) + [f'burn.model="{model}"', 'burn.preset=""', 'burn.ignition="smooth"', "burn.width=5.0"]
+    ov = [f"numerics.dx={float(dx)!r}"] + [f'burn.model="{model}"', 'burn.preset=""', 'burn.ignition="smooth"', "burn.width=5.0"]
     ov += [f"burn.{k}={float(v)!r}" for k, v in base.items()]
     return ov
 
@@ -144,6 +150,10 @@ def write(name: str, t, y, sd, meta: dict) -> Path:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("names", nargs="*", default=list(TRUTH), help=f"which curves ({', '.join(TRUTH)})")
+    ap.add_argument("--dx", type=float, default=DATA_DX, help=f"the data's resolution [m] (default {DATA_DX:g}; "
+                    f"the fits run at {FIT_DX:g})")
+    ap.add_argument("--noiseless", default=None, metavar="DIR",
+                    help="also write DIR/NAME_dxD.npz: the noiseless model curve (t_sim, burn_rate, t_ref) for twins")
     args = ap.parse_args(argv)
     import diffsph
     from diffsph.fit.history import _source_hash, reflection_time
@@ -153,16 +163,21 @@ def main(argv=None) -> int:
         if name not in TRUTH:
             ap.error(f"unknown curve {name!r}")
         scene, model, truth, seed = TRUTH[name]
-        ov = scene_overrides(model, truth)
+        ov = scene_overrides(model, truth, args.dx)
         t0 = time.perf_counter()
         # the reflection is at ~5.5 ms in experiment 6 (earlier for the stronger shocks): run 0.5 ms past the data
         cfg, smodel, t_sim, rate, p_sensors, burnt = simulate(scene, ov, t_end=5.6e-3 + T_DATA[1] + 0.3e-3)
         # the reflection time as `diffsph run` reports it (half-rise of the end-wall sensor)
         t_ref = reflection_time(t_sim, p_sensors, smodel, cfg)
+        if args.noiseless:
+            Path(args.noiseless).mkdir(parents=True, exist_ok=True)
+            np.savez(Path(args.noiseless) / f"{name}_dx{args.dx * 1e3:g}mm.npz", t_sim=t_sim, burn_rate=rate,
+                     t_ref=t_ref, burnt=burnt, dx=args.dx)
         rng = np.random.default_rng(seed)
         t, y, sd, extra = corrupt(t_sim, rate, t_ref, rng)
         meta = dict(name=name, synthetic=True, generator="fitting/make_synthetic.py", scene=scene, overrides=ov,
                     burn_model=model, true_parameters={**truth}, fixed_preset=FIXED_PRESET, seed=seed,
+                    dx_m=args.dx, fit_dx_m=FIT_DX,
                     t_reflection_s=t_ref, fps=FPS, exposure_s=EXPOSURE, jitter_s=JITTER, baseline_frac=BASELINE,
                     noise_frac=NOISE, read_noise_frac=READ_NOISE, data_span_s=list(T_DATA),
                     burnt_fraction=burnt, dt_s=smodel.dt,
