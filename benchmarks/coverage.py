@@ -10,8 +10,9 @@ with ``--start truth``). The truth is
 
 * ``--truth frozen``: the frozen model's own curve at the true parameters (an exact twin of the frozen
   fit: it tests the intervals, not the model), or
-* ``--truth coupled``: the full reactive run of ``make_synthetic.simulate`` at the fit's resolution (the
-  shipped data's generator).
+* ``--truth coupled``: the full reactive run of ``make_synthetic.simulate`` at the data's resolution
+  (the shipped data's generator, dx = 4 mm, finer than the fit's 8 mm), or its noiseless curve saved by
+  ``make_synthetic.py --noiseless`` (``--truth-npz``): with ``--n 2 --seed0 S`` a twin-recovery test.
 
 Per record and free parameter: is the truth inside the reported 1-sigma interval (``report["intervals"]``:
 theta +- Gauss-Newton error, or the profile-likelihood interval where the fit computed one) and inside the
@@ -51,9 +52,17 @@ def main(argv=None):
     ap.add_argument("--seed0", type=int, default=2000)
     ap.add_argument("--set", dest="extra", action="append", default=[], help="further fit-config overrides")
     ap.add_argument("--profile-all", action="store_true", help="frozen: profile every parameter at 1 and 2 sigma")
+    ap.add_argument("--truth-npz", default=None, metavar="FILE",
+                    help="--truth coupled from a noiseless curve written by make_synthetic.py --noiseless (its dx, "
+                         "e.g. 4 mm: twins made finer than the fit) instead of a new run at the data's default dx")
     ap.add_argument("--tag", default="")
+    ap.add_argument("--from-log", default=None, metavar="LOG",
+                    help="rebuild the results of a stopped run from its log lines (no fits): what this script "
+                         "wrote to stderr before it was stopped")
     a = ap.parse_args(argv)
     truth_kind = a.truth or a.mode
+    if a.from_log:
+        return from_log(a, truth_kind)
 
     import jax
 
@@ -81,7 +90,12 @@ def main(argv=None):
     if a.start == "truth":
         fc0 = load_fit_config(cfg_path, over + [f"params.{n}.init={float(truth[n])!r}" for n in names])
     t0 = time.perf_counter()
-    if truth_kind == "coupled":
+    truth_dx = None
+    if truth_kind == "coupled" and a.truth_npz:
+        z = np.load(a.truth_npz)
+        t_sim, rate, t_ref, burnt, truth_dx = z["t_sim"], z["burn_rate"], float(z["t_ref"]), float(z["burnt"]), float(z["dx"])
+    elif truth_kind == "coupled":
+        truth_dx = MS.DATA_DX
         cfg, smodel, t_sim, rate, p_sensors, burnt = MS.simulate(scene, MS.scene_overrides(model, truth),
                                                                  t_end=5.6e-3 + MS.T_DATA[1] + 0.3e-3)
         t_ref = reflection_time(t_sim, p_sensors, smodel, cfg)
@@ -97,6 +111,32 @@ def main(argv=None):
         t_ref = float(e.t_ref)
         burnt = math.nan
     C.log(f"{a.model}: {truth_kind} truth in {time.perf_counter() - t0:.0f} s; fits in {a.mode} mode, start {a.start}")
+    def write(final):
+        # the results so far (after every record: a stopped ensemble keeps what it measured)
+        summ = dict(n=len(rows), converged=sum(bool(r["converged"]) for r in rows))
+        for n in names:
+            d = {}
+            for key in ("one", "two", "gn_one", "gn_two", "profile_one", "profile_two"):
+                vals = [r["inside"][n][key] for r in rows if key in r["inside"][n]]
+                if vals:
+                    f = sum(vals) / len(vals)
+                    d[key] = dict(fraction=f, se=math.sqrt(max(f * (1 - f), 1e-12) / len(vals)), n=len(vals))
+            pulls = np.asarray([r["inside"][n]["pull"] for r in rows])
+            d["pull_mean"], d["pull_std"] = float(np.mean(pulls)), float(np.std(pulls, ddof=1)) if len(pulls) > 1 else None
+            d["profiled"] = sum(r["inside"][n]["kind"] != "gauss-newton" for r in rows)
+            summ[n] = d
+            if final:
+                C.log(f"{n}: inside 1 sigma {d['one']['fraction']:.2f}, 2 sigma {d['two']['fraction']:.2f} (GN only "
+                  f"{d['gn_one']['fraction']:.2f} / {d['gn_two']['fraction']:.2f}); pulls {d['pull_mean']:+.2f} +- "
+                  f"{d['pull_std']}; profiled on {d['profiled']}")
+        out = dict(C.header(False), benchmark="coverage", definitions=__doc__, model=a.model, mode=a.mode,
+                   truth_kind=truth_kind, start=a.start, truth=truth, truth_dx_m=truth_dx, truth_npz=a.truth_npz,
+                   overrides=over, burnt_fraction=burnt,
+                   rows=rows, summary=summ, complete=final, n_requested=a.n,
+                   loadavg_after=C.loadavg())
+        tail = f"_{a.tag}" if a.tag else ""
+        C.write_json(out, os.path.join(HERE, "results", f"coverage_{a.model}_{a.mode}_{truth_kind}_{a.start}{tail}.json"))
+
     rows = []
     for k in range(a.n):
         seed = a.seed0 + k
@@ -141,24 +181,52 @@ def main(argv=None):
             f"{n} = {rep['params'][n]:.5g} +- {rep['stderr'][n]:.3g} (pull {inside[n]['pull']:+.2f}, "
             f"{inside[n]['kind']}, 1s {'in' if inside[n]['one'] else 'OUT'})" for n in names)
               + f"; {rep['reason']}, {rep['forward_evals']} evals, {row['wall_s']:.0f} s")
-    summ = dict(n=len(rows), converged=sum(bool(r["converged"]) for r in rows))
+        write(False)
+    write(True)
+    return 0
+
+
+def from_log(a, truth_kind):
+    """The per-record lines of a stopped run -> the results file (``source: log``). The 1-sigma verdict is
+    the logged one (the reported interval, GN or profile); the 2-sigma one is |pull| <= 2 with the
+    Gauss-Newton error (``two_gn_only``: a profiled parameter's doubled profile interval is not in the log)."""
+    import re
+
+    import _common as C
+    import make_synthetic as MS
+
+    pat = re.compile(r"(\S+) = (\S+) \+- (\S+) \(pull ([+-]\S+), ([a-z -]+), 1s (in|OUT)\)")
+    rows = []
+    for line in open(a.from_log):
+        if not line.startswith("seed "):
+            continue
+        seed = int(line.split(":")[0].split()[1])
+        inside = {}
+        for n, v, se, pull, kind, one in pat.findall(line):
+            pull = float(pull)
+            inside[n] = dict(one=one == "in", two=abs(pull) <= 2.0, kind=kind, gn_one=abs(pull) <= 1.0,
+                             gn_two=abs(pull) <= 2.0, pull=pull, value=float(v), stderr=float(se))
+        tail = line.rsplit(";", 1)[1].split(",")
+        rows.append(dict(seed=seed, reason=tail[0].strip(), inside=inside))
+    names = list(rows[0]["inside"]) if rows else []
+    summ = dict(n=len(rows))
     for n in names:
         d = {}
-        for key in ("one", "two", "gn_one", "gn_two", "profile_one", "profile_two"):
-            vals = [r["inside"][n][key] for r in rows if key in r["inside"][n]]
-            if vals:
-                f = sum(vals) / len(vals)
-                d[key] = dict(fraction=f, se=math.sqrt(max(f * (1 - f), 1e-12) / len(vals)), n=len(vals))
-        pulls = np.asarray([r["inside"][n]["pull"] for r in rows])
-        d["pull_mean"], d["pull_std"] = float(np.mean(pulls)), float(np.std(pulls, ddof=1)) if len(pulls) > 1 else None
+        for key in ("one", "two", "gn_one", "gn_two"):
+            vals = [r["inside"][n][key] for r in rows]
+            f = sum(vals) / len(vals)
+            d[key] = dict(fraction=f, se=math.sqrt(max(f * (1 - f), 1e-12) / len(vals)), n=len(vals))
+        pulls = [r["inside"][n]["pull"] for r in rows]
+        d["pull_mean"] = sum(pulls) / len(pulls)
+        d["pull_std"] = (sum((q - d["pull_mean"]) ** 2 for q in pulls) / (len(pulls) - 1)) ** 0.5 if len(pulls) > 1 else None
         d["profiled"] = sum(r["inside"][n]["kind"] != "gauss-newton" for r in rows)
         summ[n] = d
-        C.log(f"{n}: inside 1 sigma {d['one']['fraction']:.2f}, 2 sigma {d['two']['fraction']:.2f} (GN only "
-              f"{d['gn_one']['fraction']:.2f} / {d['gn_two']['fraction']:.2f}); pulls {d['pull_mean']:+.2f} +- "
-              f"{d['pull_std']}; profiled on {d['profiled']}")
-    out = dict(C.header(False), benchmark="coverage", definitions=__doc__, model=a.model, mode=a.mode,
-               truth_kind=truth_kind, start=a.start, truth=truth, overrides=over, burnt_fraction=burnt,
-               rows=rows, summary=summ, loadavg_after=C.loadavg())
+        C.log(f"{n}: inside 1 sigma {d['one']['fraction']:.2f}, 2 sigma (GN) {d['two']['fraction']:.2f}; pulls "
+              f"{d['pull_mean']:+.2f} +- {d['pull_std']}; profiled on {d['profiled']} of {len(rows)}")
+    name, _ = CASES[a.model]
+    out = dict(C.header(False), benchmark="coverage", source="log", log=a.from_log, two_gn_only=True,
+               definitions=__doc__, model=a.model, mode=a.mode, truth_kind=truth_kind, start=a.start,
+               truth=MS.TRUTH[name][2], rows=rows, summary=summ, complete=False, n_requested=a.n)
     tail = f"_{a.tag}" if a.tag else ""
     C.write_json(out, os.path.join(HERE, "results", f"coverage_{a.model}_{a.mode}_{truth_kind}_{a.start}{tail}.json"))
     return 0
