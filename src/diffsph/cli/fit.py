@@ -73,8 +73,7 @@ def _human(rep) -> list:
     conv = "converged" if rep.get("converged") else "NOT converged"
     lines = [f"fit ({rep['mode']}, {rep['burn_model']}): {rep.get('reason')} ({conv}), loss {rep['loss']:.6g}, "
              f"{rep['iterations']} iterations, {rep['forward_evals']} forward-run equivalents, {rep['wall_s']:.1f} s"]
-    if isinstance(rep.get("convergence"), dict) and rep["convergence"]:
-        lines.append("  convergence: " + ", ".join(f"{k} {_val(v)}" for k, v in rep["convergence"].items()))
+    lines.append(_convergence_line(rep))
     if rep.get("reduced_chi2") is not None:
         known = "sigma from the data" if rep.get("sigma_known") else "no sigma in the data: residual scatter"
         lines.append(f"  reduced chi^2 {rep['reduced_chi2']:.4g} with {rep.get('dof', '?')} degrees of freedom ({known})")
@@ -113,6 +112,30 @@ def _human(rep) -> list:
                      + ", ".join(f"{k}={v:.5g}{(' ' + _unit(k)) if _unit(k) else ''}" for k, v in fc["params_frozen"].items())
                      + (f" (the frozen mode's bias: {shift})" if shift else ""))
     return lines
+
+
+def _convergence_line(rep) -> str:
+    """Whether the fit converged by a statistical test, with the number that met it; a stop at the
+    iteration budget (or any other stop) is printed as the failure it is."""
+    c = rep.get("convergence") or {}
+    why = {"max_iter": f"FAILED: stopped at the iteration budget (max_iter) after {rep['iterations']} iterations",
+           "no_progress": "FAILED: no acceptable step (the damping overflowed)"}.get(
+        rep["reason"], f"FAILED: stopped by {rep['reason']}")
+    if c and not any(k in c for k in ("gn_step_stderr", "dchi2_pred", "test")):
+        # a convergence dict of another method (no statistical test): its entries as they are
+        return ("  convergence: " + ", ".join(f"{k} {_val(v)}" for k, v in c.items())
+                + ("" if rep.get("converged") else f"; {why}"))
+    step, chi2 = c.get("gn_step_stderr"), c.get("dchi2_pred")
+    nums = []
+    if step is not None:
+        nums.append(f"Gauss-Newton step {step:.3g} standard errors (test < {c.get('step_tol', 0.1):g})")
+    if chi2 is not None:
+        nums.append(f"predicted chi^2 decrease {chi2:.3g} (test < {c.get('chi2_tol', 0.01):g})")
+    where = f"{c.get('stage', rep.get('final_stage'))} stage, Jacobian: {c.get('jacobian', 'stage')}"
+    if rep.get("converged"):
+        met = f"{c.get('test', c.get('reason', rep['reason']))} {c.get('value', float('nan')):.3g} < {c.get('threshold', float('nan')):g}"
+        return f"  convergence: converged ({met}); " + "; ".join(nums) + f" [{where}]"
+    return f"  convergence: {why}; at the end " + ("; ".join(nums) or "no test numbers") + f" [{where}]"
 
 
 def _val(v):

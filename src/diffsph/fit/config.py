@@ -43,6 +43,11 @@ Layout (every key but the experiments' ``name``/``scene``/``curve`` has a defaul
                                  # up to round-off)
     broyden = false              # lm only: Broyden secant updates of the Jacobian between exact ones
                                  # (fewer Jacobians for many parameters; docs/fitting.md "Secant LM")
+    stop = "statistical"         # lm only: converged when a further step could not matter statistically:
+    stop_step = 0.1              #   the Gauss-Newton step below 0.1 standard errors in every parameter,
+    stop_chi2 = 0.01             #   or the predicted chi^2 decrease below 0.01, confirmed with central
+    stop_resolution = 0.3        #   differences at 0.3 standard errors (diffsph.fit.optimize.stopping);
+                                 #   "relative": only the tol/gtol tests
 
     [polish]                     # the coupled stage of mode = "frozen+coupled"
     method = "lm"
@@ -51,9 +56,16 @@ Layout (every key but the experiments' ``name``/``scene``/``curve`` has a defaul
     gtol = 1e-8
     jac = "fwd"
 
+    [start]                      # a global start before the first stage (diffsph.fit.start)
+    method = "none"              # none | grid
+    mode = ""                    # frozen | coupled ('' = the first stage's)
+    points = 7                   # per free parameter, cell centres of its bounds (or axes = ["K=1e5:1e6:9:log", ...])
+    starts = 1                   # run the first stage from this many of the grid's lowest basins, keep the best
+
     [uncertainty]
     kind = "fisher"              # fisher | sandwich
-    profile = false              # also profile-likelihood intervals (non-linear models)
+    profile = "auto"             # profile-likelihood intervals where Gauss-Newton's would be off by > 1.5x
+                                 # (a screen: the loss at the ends of each GN interval); always | never
 
     [[experiment]]
     name = "exp6"
@@ -89,6 +101,7 @@ from ..burn.rates import BurnParams
 from ..scenes.load import coerce_key
 from ..scenes.schema import SCHEMA
 from .experiment import ALIASES, PARAM_NAMES, ExperimentSpec, canonical_name
+from .start import start_axes
 from .transforms import ParamSpace, ParamSpec
 
 __all__ = ["FIT_SCHEMA", "PARAM_KEYS", "EXPERIMENT_KEYS", "ParamDef", "FitConfig", "load_fit_config",
@@ -146,6 +159,16 @@ def _opt_keys(max_iter, tol, gtol, lambda0):
         "broyden": Key("bool", False, "LM: after an accepted step update the Jacobian by Broyden's rank-one "
                        "secant formula instead of recomputing it (exact Jacobian at the start, after a failed "
                        "secant step and to confirm convergence)"),
+        # the statistical stopping tests (diffsph.fit.optimize.stopping): a further step could not matter
+        "stop": Key("str", "statistical", "LM stopping tests: statistical (in the data's units, confirmed at the "
+                    "loss's resolution; also the relative tol/gtol ones) | relative (tol/gtol only)",
+                    choices=("statistical", "relative")),
+        "stop_step": Key("float", 0.1, "LM: converged when the Gauss-Newton step is below this many standard "
+                         "errors in every parameter", _pos),
+        "stop_chi2": Key("float", 0.01, "LM: converged when the predicted chi^2 decrease is below this", _pos),
+        "stop_resolution": Key("float", 0.3, "LM: central-difference step, in standard errors, of the Jacobian "
+                               "that confirms a statistical stop (the loss's slope on the scale the data resolve)",
+                               _pos),
     }
 
 
@@ -175,10 +198,27 @@ FIT_SCHEMA: dict[str, dict[str, Key]] = {
     # docs/fitting.md, end of "Methods"), 1.0 (minimize's own, robust from far starts) for the coupled polish
     "optimizer": _opt_keys(50, 1e-8, 1e-10, 0.3),
     "polish": _opt_keys(4, 1e-6, 1e-8, 1.0),
+    # a global start before the first stage (diffsph.fit.start): none, or a coarse vmapped grid
+    "start": {
+        "method": Key("str", "none", "global start: none | grid (the loss on a coarse grid, LM from its best "
+                      "basins)", choices=("none", "grid")),
+        "mode": Key("str", "", "fidelity of the start grid: frozen | coupled ('' = the first stage's)",
+                    choices=("", "frozen", "coupled")),
+        "points": Key("int", 7, "grid points per free parameter (cell centres of its bounds)", _pos),
+        "axes": Key("strs", [], "explicit axes NAME=LO:HI:N[:log] instead (every free parameter)"),
+        "batch_size": Key("int", 0, "grid points per vmapped batch (0: 1024 frozen, 64 coupled)", _nonneg),
+        "starts": Key("int", 1, "run the first stage from this many of the lowest basins; keep the best", _pos),
+        "basin_dchi2": Key("float", 10.0, "flag another basin whose grid loss is within this chi^2 (units of "
+                           "s^2) of the best grid point", _pos),
+    },
     "uncertainty": {
         "kind": Key("str", "fisher", "covariance estimate", choices=("fisher", "sandwich")),
-        "profile": Key("bool", False, "also profile-likelihood intervals (diffsph.fit.profile; costs ~10-20 "
-                                      "inner fits per parameter)"),
+        "profile": Key("str", "auto", "profile-likelihood intervals (diffsph.fit.profile; ~10-20 inner fits per "
+                       "parameter): auto (where the loss at the ends of a Gauss-Newton interval rises by more than "
+                       "1.5^2 times or less than 1/1.5^2 times what the linearisation predicts, i.e. where the two "
+                       "intervals would differ by more than 1.5x) | always (true) | never (false)",
+                       choices=("auto", "always", "never")),
+        "screen_factor": Key("float", 1.5, "profile = auto: the interval-width factor of the screen", _pos),
     },
 }
 
@@ -258,6 +298,8 @@ class FitConfig:
     polish: dict
     uncertainty: dict
     experiments: list  # ExperimentSpec
+    start: dict = dataclasses.field(default_factory=lambda: {k: copy.deepcopy(v.default)
+                                                             for k, v in FIT_SCHEMA["start"].items()})
 
     @property
     def mode(self) -> str:
@@ -289,7 +331,7 @@ class FitConfig:
 
     def to_dict(self) -> dict:
         return dict(fit=self.fit, burn=self.burn, params=[dataclasses.asdict(p) for p in self.params],
-                    optimizer=self.optimizer, polish=self.polish, uncertainty=self.uncertainty,
+                    optimizer=self.optimizer, polish=self.polish, uncertainty=self.uncertainty, start=self.start,
                     experiments=[dataclasses.asdict(e) for e in self.experiments])
 
 
@@ -352,7 +394,12 @@ def parse_fit_config(text: str, where: str = "<fit config>", base_dir=None, over
         # evaluations on the O&H twin against 42 with 1.0; docs/fitting.md "Methods")
         opt["lambda0"] = FIT_SCHEMA["polish"]["lambda0"].default
     pol = _table(raw.get("polish", {}), "polish", FIT_SCHEMA["polish"], where, src)
-    unc = _table(raw.get("uncertainty", {}), "uncertainty", FIT_SCHEMA["uncertainty"], where, src)
+    unc_raw = raw.get("uncertainty", {})
+    if isinstance(unc_raw, dict) and isinstance(unc_raw.get("profile"), bool):
+        # the older boolean spelling: true = always, false = never
+        unc_raw = dict(unc_raw, profile="always" if unc_raw["profile"] else "never")
+    unc = _table(unc_raw, "uncertainty", FIT_SCHEMA["uncertainty"], where, src)
+    start = _table(raw.get("start", {}), "start", FIT_SCHEMA["start"], where, src)
     burn = _burn_section(raw.get("burn", {}), where, src)
     span = fit["window"][1] - fit["window"][0]
     for key, limit, what in (("exposure", span, "the fit window"), ("history_dt", 0.1 * span, "a tenth of the fit window")):
@@ -443,8 +490,11 @@ def parse_fit_config(text: str, where: str = "<fit config>", base_dir=None, over
         elif isinstance(init, list) and len(init) == 1:
             init = init[0]
         params.append(ParamDef(canon, init, float(lo), float(hi), scale, bool(shared)))
+    if start["method"] == "grid":
+        start_axes(ParamSpace([ParamSpec(p.name, p.init, p.lo, p.hi, p.scale, p.shared) for p in params],
+                              n_experiments=n_exp), start)
     return FitConfig(path=where, text=text, fit=fit, burn=burn, params=params, optimizer=opt, polish=pol,
-                     uncertainty=unc, experiments=experiments)
+                     uncertainty=unc, experiments=experiments, start=start)
 
 
 def _burn_section(raw, where, src=None) -> dict:

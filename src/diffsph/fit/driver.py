@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import dataclasses
 import datetime as _dt
+import math
 import sys
 import time
 from typing import Optional
@@ -38,12 +39,14 @@ import numpy as np
 from ..base.errors import ConfigError
 from .fitfile import fingerprint, read_fit_file, write_fit_file
 from .optimize import minimize
+from .optimize.stopping import StatTest
 from .problem import Problem
-from .profile import profile_intervals
+from .profile import gn_screen, profile_intervals
 from ..base.progress import bar, human_seconds
 from ..host.cost import estimate_steps
 from .progress import ProgressBar
-from .report import add_profile, compare_modes, fit_report
+from .report import add_profile, add_screen, basin_issues, compare_modes, fit_report
+from .start import grid_start
 from .uncertainty import fit_uncertainty
 
 __all__ = ["Problem", "FitOutcome", "run_fit", "prepare_problem", "coupled_estimate", "EXIT"]
@@ -63,11 +66,16 @@ def _stage_settings(fc, stage_index: int) -> dict:
     return fc.optimizer if stage_index == 0 else fc.polish
 
 
-def _options(method, s):
+def _options(method, s, prob=None, stage=None):
     if method == "adam":
         return {"learning_rate": s["learning_rate"]}
     if method == "lm":
-        return {"lambda0": s["lambda0"], "speculate": s["speculate"], "broyden": s["broyden"]}
+        opt = {"lambda0": s["lambda0"], "speculate": s["speculate"], "broyden": s["broyden"]}
+        if s["stop"] == "statistical" and prob is not None:
+            opt["stat"] = StatTest(sigma_known=prob.sigma_known, n_linear=prob.n_linear, step_tol=s["stop_step"],
+                                   chi2_tol=s["stop_chi2"], resolution=s["stop_resolution"],
+                                   confirm=prob.resolution_jac(stage))
+        return opt
     return {}
 
 
@@ -113,7 +121,8 @@ def _stage_dict(res, wall, names) -> dict:
                 iterations=int(res.iterations), forward_evals=int(res.forward_evals), n_residual=int(res.n_residual),
                 n_jacobian=int(res.n_jacobian), n_gradient=int(res.n_gradient), wall_s=float(wall),
                 params={n: float(v) for n, v in zip(names, res.theta)},
-                history=[float(h) for h in res.history], eval_history=[int(e) for e in res.eval_history])
+                history=[float(h) for h in res.history], eval_history=[int(e) for e in res.eval_history],
+                convergence=res.convergence)
 
 
 def prepare_problem(prob, progress=False, log=None):
@@ -199,11 +208,15 @@ def run_fit(fc, *, out=None, resume=None, progress: bool = False, callback=None,
     z = space.z0()
     status = "ok"
     res = None
+    starts, start_rep = [z], None
+    if fc.start["method"] == "grid" and not (saved or {}).get("stages"):
+        g = grid_start(prob, fc.start, fc.start["mode"] or stages[0], log=log)
+        starts, start_rep = g["starts"], g["report"]
     # the model at the start (first stage's fidelity, scale and baseline fitted): the fit file keeps it
     # beside the fitted curve, so a plot shows how far the fit moved
     start_curves = None
     try:
-        _r0, aux0 = jax.jit(prob.residual_fn(stages[0]))(jnp.asarray(z), prob.data(stages[0]))
+        _r0, aux0 = jax.jit(prob.residual_fn(stages[0]))(jnp.asarray(starts[0]), prob.data(stages[0]))
         start_curves = [np.asarray(c, float) for c in aux0["curves"]]
     except KeyboardInterrupt:
         raise
@@ -235,9 +248,23 @@ def run_fit(fc, *, out=None, resume=None, progress: bool = False, callback=None,
         jac = prob.jac_arg(stage, s["jac"], s["fd_step"]) if method in ("lm",) else "fwd"
         if method == "optx-lm" and s["jac"] != "fwd":
             raise ConfigError(f"{'optimizer' if i == 0 else 'polish'}.method = \"optx-lm\" supports only jac = \"fwd\"")
+        opts = _options(method, s, prob, stage)
         try:
-            res = minimize(method, r_fn, z, max_iter=max_iter, tol=s["tol"], gtol=s["gtol"], callback=cb,
-                           jac=jac, has_aux=True, args=data, space=space, options=_options(method, s), **kw)
+            if i == 0 and len(starts) > 1:
+                # multistart from the start grid's basins: each run silently, the lowest end point is the stage
+                runs = [minimize(method, r_fn, z0, max_iter=max_iter, tol=s["tol"], gtol=s["gtol"], jac=jac,
+                                 has_aux=True, args=data, space=space, options=opts) for z0 in starts]
+                best = min(range(len(runs)), key=lambda k: runs[k].loss if math.isfinite(runs[k].loss) else math.inf)
+                start_rep["runs"] = [dict(start_loss=float(start_rep["start_losses"][k]), loss=float(r.loss),
+                                          reason=r.reason, forward_evals=int(r.forward_evals),
+                                          params={n: float(v) for n, v in zip(space.names, r.theta)})
+                                     for k, r in enumerate(runs)]
+                start_rep["chosen"] = int(best)
+                res = runs[best]
+            else:
+                z_i = starts[0] if i == 0 else z
+                res = minimize(method, r_fn, z_i, max_iter=max_iter, tol=s["tol"], gtol=s["gtol"], callback=cb,
+                               jac=jac, has_aux=True, args=data, space=space, options=opts, **kw)
         finally:
             cb.close()
         wall = time.perf_counter() - t0
@@ -269,17 +296,31 @@ def run_fit(fc, *, out=None, resume=None, progress: bool = False, callback=None,
         except KeyboardInterrupt:
             status, unc = "interrupted", None
     wall_fit = time.perf_counter() - t_start
-    prof = None
-    if status == "ok" and unc is not None and fc.uncertainty["profile"]:
+    prof, screen = None, None
+    pmode = fc.uncertainty["profile"]
+    if status == "ok" and unc is not None and pmode != "never":
         try:
-            prof = profile_intervals(prob.residual_fn(final_stage), res.z, float(res.loss), unc.cov_z, space=space,
-                                     args=prob.data(final_stage), delta=0.5 * float(unc.s2),
-                                     jac="fd" if final_stage == "coupled" else "fwd")
+            which = None
+            if pmode == "auto":
+                # profile only where the Gauss-Newton interval fails the screen (diffsph.fit.profile.gn_screen)
+                screen = gn_screen(prob.loss_batch(final_stage), res.z, float(res.loss), unc.cov_z, float(unc.s2),
+                                   prob.data(final_stage), fc.uncertainty["screen_factor"], list(space.names))
+                which = [i for i, n in enumerate(space.names) if screen[n]["flagged"]]
+            if which is None or which:
+                prof = profile_intervals(prob.residual_fn(final_stage), res.z, float(res.loss), unc.cov_z, space=space,
+                                         args=prob.data(final_stage), delta=0.5 * float(unc.s2), which=which,
+                                         jac="fd" if final_stage == "coupled" else "fwd")
         except KeyboardInterrupt:
             prof = None
     report = fit_report(fc, prob, res, final_stage, unc, stage_reports, status, wall_fit)
+    if start_rep is not None:
+        report["start"] = start_rep
+        report.setdefault("issues", []).extend(basin_issues(start_rep, report, fc.start["basin_dchi2"]))
+    if screen is not None:
+        add_screen(report, screen, fc.uncertainty["screen_factor"])
     if prof is not None:
         add_profile(report, prof)
+    if screen is not None or prof is not None:
         report["profile_wall_s"] = time.perf_counter() - t_start - wall_fit
     if fc.mode == "frozen+coupled" and status == "ok" and "coupled" in stage_results:
         report["frozen_vs_coupled"] = compare_modes(prob, stage_results)
@@ -289,4 +330,5 @@ def run_fit(fc, *, out=None, resume=None, progress: bool = False, callback=None,
 
 def _restore_reason(res, prev):
     rep = prev["report"]
-    return dataclasses.replace(res, reason=rep["reason"], converged=bool(rep["converged"]))
+    return dataclasses.replace(res, reason=rep["reason"], converged=bool(rep["converged"]),
+                               convergence=rep.get("convergence", res.convergence))

@@ -13,7 +13,7 @@ from ..burn.rates import R_MOL
 from .experiment import burn_params
 from .profile import profile_issues
 
-__all__ = ["fit_report", "add_profile", "compare_modes"]
+__all__ = ["fit_report", "add_profile", "add_screen", "compare_modes", "basin_issues"]
 
 
 def _tau_cloud(prob, theta, names) -> list:
@@ -52,12 +52,17 @@ def fit_report(fc, prob, res, stage, unc, stage_reports, status, wall) -> dict:
         wall_s=float(wall),
         converged=bool(res.converged and status == "ok"),
         reason=res.reason,
+        convergence=dict(res.convergence or {}, converged=bool(res.converged and status == "ok"), stage=stage),
         stages=stage_reports,
         n_points=prob.n_points,
         sigma_known=prob.sigma_known,
         burn_model=fc.fit["burn_model"],
     )
     if unc is not None:
+        # the reported 1-sigma intervals: theta +- Gauss-Newton error, replaced by the profile-likelihood
+        # interval where one is computed (add_profile)
+        rep["intervals"] = {n: dict(lower=float(v - e), upper=float(v + e), kind="gauss-newton")
+                            for n, v, e in zip(names, res.theta, unc.stderr)}
         rep["reduced_chi2"] = float(unc.reduced_chi2)
         rep["dof"] = int(unc.dof)
         rep["issues"] = [dict(kind=i.kind, params=list(i.params), message=i.message) for i in unc.issues]
@@ -80,11 +85,28 @@ def fit_report(fc, prob, res, stage, unc, stage_reports, status, wall) -> dict:
 
 
 def add_profile(report, prof) -> None:
-    """Profile-likelihood intervals into the report (``profile``, ``stderr_profile``, issues)."""
+    """Profile-likelihood intervals into the report (``profile``, ``stderr_profile``, issues; the
+    reported ``intervals`` of those parameters become the profile ones)."""
     report["profile"] = {n: {k: v for k, v in d.items() if k != "points"} | {"points": [list(q) for q in d["points"]]}
                          for n, d in prof.items()}
     report["stderr_profile"] = {n: d["half_width"] for n, d in prof.items()}
     report.setdefault("issues", []).extend(profile_issues(prof, report["stderr"]))
+    for n, d in prof.items():
+        report.setdefault("intervals", {})[n] = dict(lower=d["lower"], upper=d["upper"], kind="profile likelihood")
+
+
+def add_screen(report, screen, factor) -> None:
+    """The Gauss--Newton screen (:func:`diffsph.fit.profile.gn_screen`) into the report, with a
+    ``gn_nonlinear`` issue for every parameter it flags."""
+    report["profile_screen"] = screen
+    for n, d in screen.items():
+        if d["flagged"]:
+            report.setdefault("issues", []).append(dict(
+                kind="gn_nonlinear", params=[n],
+                message=f"{n}: at the ends of its Gauss-Newton 1-sigma interval the loss rises "
+                        f"{d['rho_lower']:.3g} / {d['rho_upper']:.3g} times the linear prediction (outside "
+                        f"[{factor ** -2:.3g}, {factor ** 2:.3g}]): the Gauss-Newton error is not to be trusted; "
+                        f"the profile-likelihood interval is computed"))
 
 
 def compare_modes(prob, stage_results) -> dict:
@@ -104,4 +126,40 @@ def compare_modes(prob, stage_results) -> dict:
         cf = np.asarray(aux["curves"][k]) - float(np.asarray(aux["baseline"])[k])
         diffs[e.name] = float(np.linalg.norm(cf - cc) / max(np.linalg.norm(cc), 1e-300))
     out["curve_rel_l2_difference"] = diffs
+    return out
+
+
+def basin_issues(start_rep, report, dchi2) -> list:
+    """``other_basin`` issues: basins of the start grid (:mod:`diffsph.fit.start`) other than the one nearest
+    the fitted point whose grid loss is within ``dchi2`` of chi^2 (units of s^2; the residual variance when
+    the curves carry no sigma) of the best grid point. Grid losses are coarse: a basin's own minimum lies
+    at or below its grid value."""
+    rows = start_rep.get("basins") or []
+    if len(rows) < 2:
+        return []
+    s2 = float(report.get("reduced_chi2", 1.0)) if not report.get("sigma_known", True) else 1.0
+    final = report["params"]
+
+    def dist(row):
+        d = 0.0
+        for n, v in row["params"].items():
+            f = final.get(n)
+            if f is None or not (v > 0 and f > 0):
+                continue
+            ax = start_rep["axes"][n]
+            span = math.log(ax["hi"] / ax["lo"]) if ax["log"] else ax["hi"] - ax["lo"]
+            d += ((math.log(v / f) if ax["log"] else v - f) / max(span, 1e-300)) ** 2
+        return d
+
+    home = min(range(len(rows)), key=lambda k: dist(rows[k]))
+    best = rows[0]["loss"]
+    out = []
+    for k, row in enumerate(rows):
+        gap = 2.0 * (row["loss"] - best) / s2
+        if k != home and gap <= dchi2:
+            where = ", ".join(f"{n}={v:.4g}" for n, v in row["params"].items())
+            out.append(dict(kind="other_basin", params=list(row["params"]),
+                            message=f"the start grid has another basin at {where} (grid loss {row['loss']:.6g}, "
+                                    f"chi^2 {gap:+.3g} from the best grid point): the data admit it; refit from "
+                                    f"there (params.NAME.init, or start.starts > 1) and compare the losses"))
     return out
