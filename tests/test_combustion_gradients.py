@@ -35,7 +35,9 @@ FD_STEP_T = 0.01  # K, absolute
 
 def heating_box(model, **burn):
     # scene burn_box with 10 um particles starting at 600 K, at rest, heated through T_ign = 800 K
-    over = ["cloud.diameter=10e-6", "cloud.T0=600.0", "cloud.u0=0.0", f'burn.model="{model}"', "burn.T_ign=800.0",
+    # thermo = "constant" (c_d = 900): the heating the K and c2 values below were chosen for; the burn gradients
+    # do not depend on the particle thermophysics (tests/test_physics_thermo.py checks those through melting)
+    over = ["cloud.thermo=\"constant\"", "cloud.diameter=10e-6", "cloud.T0=600.0", "cloud.u0=0.0", f'burn.model="{model}"', "burn.T_ign=800.0",
             "burn.width=10.0", "run.t_end=3e-4", "run.n_snapshots=1", "run.records_per_snapshot=2",
             "numerics.second_order=false"] + [f"burn.{k}={v!r}" for k, v in burn.items()]
     cfg = config.load_scene("burn_box", over)
