@@ -37,7 +37,7 @@ CASES = {
 
 #: entries that are not behaviour: timings, versions, dates, paths
 SKIP_KEYS = {"wall_s", "compile_s", "points_per_s", "version", "created", "date", "path", "file", "cache",
-             "cache_path", "inert_wall_s", "source_hash", "diffsph_version", "jax_version", "host", "machine"}
+             "cache_path", "inert_wall_s", "profile_wall_s", "source_hash", "diffsph_version", "jax_version", "host", "machine"}
 
 
 def run_case(name: str) -> dict:
