@@ -165,7 +165,7 @@ def child_batch(dx, window_ms, sizes, repeats):
     import jax.numpy as jnp
     import numpy as np
 
-    from diffsph.fit.coupled import coupled_curve_fn
+    from diffsph.fit.experiment import coupled_curve_fn
     from diffsph.fit.experiment import burn_params
 
     prob = _problem(dx)

@@ -83,9 +83,11 @@ def test_noisy_render_residuals_have_the_spread_sigma_says(run, tmp_path):
 
 
 def test_png_sequence_and_tiff_stack_of_one_render_give_one_curve(run, tmp_path):
-    t1 = render(run, tmp_path / "t", "--seed", "5", "--frames", "40")
-    t2 = render(run, tmp_path / "p", "--seed", "5", "--frames", "40", "--format", "png")
-    assert len(t2["files"]) == 40
+    # 36 frames at 10 kHz: from 1.5 ms before the reflection to 7.6 ms, past the ignition (~6-7 ms at 8 mm)
+    few = ("--seed", "5", "--fps", "10000", "--frames", "36")
+    t1 = render(run, tmp_path / "t", *few)
+    t2 = render(run, tmp_path / "p", *few, "--format", "png")
+    assert len(t2["files"]) == 36
     a, _ = curve(tmp_path / "t", t1, tmp_path / "a.csv")
     b, _ = curve(tmp_path / "p", t2, tmp_path / "b.csv")
     np.testing.assert_array_equal(a.y, b.y)

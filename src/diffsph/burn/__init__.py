@@ -1,6 +1,5 @@
-"""Burn models (paper eqs. 9, 11-14), ignition switches and Table 3 presets."""
+"""Burn models (paper eqs. 9, 11-14) with their ignition switch and latch, the intensity observable and Table 3 presets."""
 
-from .ignition import ignition_switch, sharp_switch, smooth_switch, update_latch
 from .presets import OH_UNIT_READINGS, PRESETS, T5_IDEAL, TABLE3, from_table3, preset
 from .rates import (
     A_RE,
@@ -12,6 +11,7 @@ from .rates import (
     BurnParams,
     BurnSettings,
     burn_rate_profiles,
+    ignition_switch,
     j_diff,
     j_kin,
     j_tot,
@@ -19,10 +19,13 @@ from .rates import (
     particle_diameter,
     particle_mass_rate,
     reynolds_enhancement,
+    sharp_switch,
+    smooth_switch,
     specific_burn_rate,
     tau_kv,
     tau_oh,
     theta_prefactor,
+    update_latch,
 )
 
 __all__ = [

@@ -14,7 +14,7 @@ Diffusive, eq. (9) (Khasainov & Veyssiere):
 
 .. math:: J_{diff} = s(T_d)\,\frac{3 f_\theta\,\hat\rho_d}{\tau_b}(1 + 0.276\sqrt{\mathrm{Re}})
 
-with the ignition switch s (:mod:`diffsph.burn.ignition`) and
+with the ignition switch s (:func:`update_latch`) and
 :math:`f_\theta = 1` (default, ``theta_factor="one"``) or :math:`f_\theta = \theta_d`
 (the literal ``3\theta_j\hat\rho_j``, ``theta_factor="volume_fraction"``);
 see docs/physics.md for why the literal reading is 1000x too slow.
@@ -38,6 +38,31 @@ Units of the parameter pytree :class:`BurnParams`: K [s/m^2], c2 [s],
 Ea2 [J/mol] (with R = 8.314 J/(mol K)), T_ign [K], Ea1 [J/kmol] (with
 R = 8314 J/(kmol K)), Z_hyb [kg/(m^2 s)].  Table 3 conversions:
 :mod:`diffsph.burn.presets`.
+
+Ignition switch and latch (eq. 9's condition; :func:`update_latch`)
+------------------------------------------------------------------
+The diffusive burn models burn only for T_d > T_ign (paper eq. 9):
+
+* sharp:  :math:`s(T_d) = H(T_d - T_{ign})` (1 for T_d > T_ign, else 0; zero gradient);
+* smooth: :math:`s(T_d) = \sigma((T_d - T_{ign})/w)`, the logistic
+  :math:`\sigma(x) = 1/(1 + e^{-x})` with width w [K].  For every T_d != T_ign,
+  s -> H(T_d - T_ign) as w -> 0 (at T_d = T_ign it stays 1/2); w <= 0 selects
+  the sharp switch exactly.  The smooth switch makes the ignition time, and so
+  the burn history, differentiable w.r.t. T_ign and the particle temperature.
+
+Latching (default ``latch=True``): once a particle has ignited it keeps
+burning.  The model adds no heat of combustion to the particle, so without a
+latch a burning particle that is cooled by the surrounding gas below T_ign
+would "extinguish", whereas a real burning particle is far hotter than the gas.
+The state carries an ignition progress g in [0, 1], updated pointwise each
+step by :func:`update_latch`:
+
+.. math:: g^{n+1} = \max(g^n,\ s(T_d^{n+1}))\quad(\text{latched}),\qquad
+          g^{n+1} = s(T_d^{n+1})\quad(\text{unlatched}),
+
+with g^0 = 0.  ``max`` is differentiable almost everywhere (JAX passes the
+cotangent to the larger argument, split 1/2-1/2 on exact ties), so gradients
+flow through whichever of the history / current switch is active.
 """
 
 from __future__ import annotations
@@ -45,15 +70,19 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import NamedTuple
 
+import jax
 import jax.numpy as jnp
 
 from ..core.numerics import safe_div, safe_pow, safe_sqrt
 from ..physics.particle import particle_diameter
 from ..physics.transport import R_AIR, R_UNIVERSAL, reynolds, viscosity
-from .ignition import update_latch
 from .observable import cloud_intensities
 
 __all__ = [
+    "sharp_switch",
+    "smooth_switch",
+    "ignition_switch",
+    "update_latch",
     "R_MOL",
     "R_KMOL",
     "A_RE",
@@ -79,6 +108,45 @@ __all__ = [
     "specific_burn_rate",
     "burn_rate_profiles",
 ]
+
+
+def sharp_switch(T_d, T_ign):
+    r"""Heaviside switch :math:`H(T_d - T_{ign})`: 1.0 where T_d > T_ign, else 0.0 [-]."""
+    return jnp.where(jnp.asarray(T_d) > T_ign, 1.0, 0.0)
+
+
+def smooth_switch(T_d, T_ign, width):
+    r"""Logistic switch :math:`1/(1+\exp(-(T_d - T_{ign})/w))` [-]; sharp where w <= 0.
+
+    ``T_d``, ``T_ign`` [K], ``width`` w [K]; all broadcast.  Grad-safe at w = 0.
+    """
+    w = jnp.asarray(width, dtype=float)
+    dT = jnp.asarray(T_d) - T_ign
+    pos = w > 0
+    x = safe_div(dT, jnp.where(pos, w, 1.0))
+    return jnp.where(pos, jax.nn.sigmoid(x), sharp_switch(T_d, T_ign))
+
+
+def ignition_switch(T_d, T_ign, width=0.0, smooth=False):
+    r"""Instantaneous switch s(T_d): :func:`smooth_switch` if ``smooth`` (static bool), else :func:`sharp_switch`."""
+    if smooth:
+        return smooth_switch(T_d, T_ign, width)
+    return sharp_switch(T_d, T_ign)
+
+
+def update_latch(g_old, T_d, T_ign, width=0.0, latch=True, smooth=False):
+    r"""Pointwise ignition-progress update :math:`g_{new} = \max(g_{old}, s(T_d))` (latched)
+    or :math:`s(T_d)` (unlatched) [-].
+
+    ``g_old`` previous progress in [0, 1] (start at 0), ``T_d`` current
+    particle temperature [K], ``T_ign`` [K], ``width`` [K] (smooth only),
+    ``latch`` / ``smooth`` static bools.  Multiply the diffusive burn rate by
+    the returned g.
+    """
+    s = ignition_switch(T_d, T_ign, width, smooth)
+    if latch:
+        return jnp.maximum(jnp.asarray(g_old), s)
+    return s
 
 R_MOL = R_UNIVERSAL  #: universal gas constant [J/(mol K)] (used with Ea2; physics.transport.R_UNIVERSAL)
 R_KMOL = 1e3 * R_UNIVERSAL  #: universal gas constant [J/(kmol K)] (used with Ea1)
@@ -141,7 +209,7 @@ class BurnSettings:
     gate_kinetic   : also multiply J_kin by the ignition switch (default False)
     phi            : oxidiser volume fraction of eq. (13) (paper: 1)
     a_re           : 0.276 of eq. (9)
-    latch, smooth, width : ignition switch options (see :mod:`diffsph.burn.ignition`)
+    latch, smooth, width : ignition switch options (see :func:`update_latch`)
 
     The methods are what the solver core asks of a burn model
     (:class:`diffsph.core.model.BurnProtocol`): the ignition latch, the specific burn rate and the
@@ -163,7 +231,7 @@ class BurnSettings:
     width: float = 0.0
 
     def ignition(self, g_old, T_d, T_ign):
-        """Updated ignition progress (:func:`diffsph.burn.ignition.update_latch` with these options)."""
+        """Updated ignition progress (:func:`update_latch` with these options)."""
         return update_latch(g_old, T_d, T_ign, self.width, self.latch, self.smooth)
 
     def specific_rate(self, m, m0, d0, rho_m, T_d, T_g, Re, theta_d, g, params):
@@ -308,7 +376,7 @@ def particle_mass_rate(m, m0, d0, rho_m, T_d, T_g, Re, theta_d, ignited, params,
     ``d0`` initial diameter [m], ``rho_m`` [kg/m^3], ``T_d``, ``T_g`` [K],
     ``Re`` [-] (computed by the caller with the *current* diameter), ``theta_d``
     [-] (only used by ``theta_factor="volume_fraction"``), ``ignited`` switch /
-    latch value g in [0, 1] (:func:`diffsph.burn.ignition.update_latch`),
+    latch value g in [0, 1] (:func:`update_latch`),
     ``params`` :class:`BurnParams`, ``settings`` :class:`BurnSettings` (static).
     Finite with finite gradients at m = 0, Re = 0, and on both sides of T_ign.
     """

@@ -57,7 +57,7 @@ from .gas import scheme
 from .state import Gas, Memory, State, record_error
 
 __all__ = ["step", "initial_memory", "advance", "advance_logged", "advance_replay", "start", "simulate", "sample",
-           "replay", "StepLog",
+           "replay", "window", "REMAT", "StepLog",
            "MAX_TRIES", "LAND_LO", "LAND_HI"]
 
 #: attempts per adaptive step (the first and one redo with the step from the rejected one's measured rate); the
@@ -66,6 +66,9 @@ MAX_TRIES = 2
 #: the equal landing steps of the last snapshot interval keep their number while the Courant estimate of the
 #: next one stays in [LAND_LO, LAND_HI] x cfl (otherwise the rest is split afresh at dt_aim x cfl)
 LAND_LO, LAND_HI = 0.84, 0.99
+#: reverse-mode storage of a window scan (:func:`window`): every step's residuals kept, one State per step
+#: (``jax.checkpoint`` per step), or one State per record plus a record's steps recomputed
+REMAT = ("none", "step", "two_level")
 _EPS_COUNT = 1e-9  # relative slack when counting landing steps: rem/dt = n (1 + 1e-16) is n steps, not n + 1
 
 
@@ -151,6 +154,31 @@ def _scan_steps(state, params, model, n):
 
     state, _ = jax.lax.scan(body, state, None, length=n)
     return state
+
+
+def window(state0, params, model, record_fn: Callable, n_sub: int, n_rec: int, remat: str = "step"):
+    """Fixed steps of ``model.dt`` from ``state0``: ``record_fn(state)`` at ``state0`` and after each of ``n_rec``
+    records of ``n_sub`` steps, stacked (entry 0 at ``state0``), and the final state: ``(records, final)``.
+
+    ``remat`` (:data:`REMAT`) chooses what reverse mode stores: ``"none"`` every step's residuals (memory ~
+    steps x state size), ``"step"`` one State per step (``jax.checkpoint`` per step, the step recomputed),
+    ``"two_level"`` one State per record and a record's ``n_sub`` steps recomputed in the backward pass
+    (memory ~ records + n_sub States, one extra forward run). Traceable in ``params`` and ``state0``."""
+    if remat not in REMAT:
+        raise ValueError(f"remat must be one of {REMAT}, got {remat!r}")
+    f = partial(step, model=model)
+    if remat in ("step", "two_level"):
+        f = jax.checkpoint(f)
+
+    def rec(s, p):
+        s, _ = jax.lax.scan(lambda c, _: (f(c, p), None), s, None, length=n_sub)
+        return s, record_fn(s)
+
+    if remat == "two_level":
+        rec = jax.checkpoint(rec)
+    sN, recs = jax.lax.scan(lambda s, _: rec(s, params), state0, None, length=n_rec)
+    r0 = record_fn(state0)
+    return jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a[None], b]), r0, recs), sN
 
 
 def _advance_fixed(s, params, model):

@@ -26,7 +26,7 @@ intensity is the cloud's total burn rate ``sum_j m_j k_j`` on the record grid (`
 records (:mod:`diffsph.burn.observable`).
 
 What it neglects: the burn's feedback on the flow and on the particles (mass moved to the gas,
-smaller particles heating and accelerating faster).  ``coupled`` mode (:mod:`diffsph.fit.coupled`)
+smaller particles heating and accelerating faster).  ``coupled`` mode (:mod:`diffsph.fit.experiment`, its coupled section)
 keeps it; the difference between the two on the same data is reported by the driver.
 
 The histories come from :mod:`.history`.
