@@ -80,9 +80,6 @@ T_REF = 298.15  #: lower end of the Shomate solid fit [K]
 H298_MINUS_H0 = 4540.0  #: H(298.15 K) - H(0 K) of solid aluminium [J/mol] (NIST-JANAF)
 NEWTON_ITERATIONS = 6  #: Newton steps of the inverse on the Shomate branches (converged to round-off)
 
-#: names accepted by ``cloud.thermo``
-THERMO_LAWS = ("constant", "aluminium")
-
 
 class Shomate(NamedTuple):
     """Shomate coefficients A-H of the NIST Chemistry WebBook (c_p in J/(mol K), H in kJ/mol, t = T/1000)."""
@@ -220,28 +217,37 @@ def _aluminium_temperature_jvp(width, primals, tangents):
 # ---------------------------------------------------------------------------
 # by law name (what physics.laws.ParcelLaws calls)
 # ---------------------------------------------------------------------------
+#: each law's (e(T) [J/kg], de/dT [J/(kg K)], T(e) [K]), as functions of (x, c_d, width): "constant"
+#: e = c_d T; "aluminium" the Shomate tables with the smoothed latent heat (:func:`aluminium_energy`)
+_LAWS = {
+    "constant": (lambda T, c_d, w: c_d * jnp.asarray(T),
+                 lambda T, c_d, w: c_d * jnp.ones_like(jnp.asarray(T, dtype=float)),
+                 lambda e, c_d, w: jnp.asarray(e) / c_d),
+    "aluminium": (lambda T, c_d, w: aluminium_energy(T, w),
+                  lambda T, c_d, w: aluminium_heat_capacity(T, w),
+                  lambda e, c_d, w: aluminium_temperature(e, w)),
+}
+#: the law names (scene key ``cloud.thermo``)
+THERMO_LAWS = tuple(_LAWS)
+
+
+def _law(law: str):
+    try:
+        return _LAWS[law]
+    except KeyError:
+        raise ValueError(f"thermo law must be one of {THERMO_LAWS}, got {law!r}") from None
+
+
 def energy(T, law="aluminium", c_d=900.0, width=2.0):
     r"""Specific energy e(T) [J/kg]: :math:`c_d T` (``"constant"``) or :func:`aluminium_energy`."""
-    if law == "constant":
-        return c_d * jnp.asarray(T)
-    if law == "aluminium":
-        return aluminium_energy(T, width)
-    raise ValueError(f"thermo law must be one of {THERMO_LAWS}, got {law!r}")
+    return _law(law)[0](T, c_d, width)
 
 
 def heat_capacity(T, law="aluminium", c_d=900.0, width=2.0):
     r"""de/dT [J/(kg K)]: c_d (``"constant"``) or :func:`aluminium_heat_capacity`."""
-    if law == "constant":
-        return c_d * jnp.ones_like(jnp.asarray(T, dtype=float))
-    if law == "aluminium":
-        return aluminium_heat_capacity(T, width)
-    raise ValueError(f"thermo law must be one of {THERMO_LAWS}, got {law!r}")
+    return _law(law)[1](T, c_d, width)
 
 
 def temperature(e, law="aluminium", c_d=900.0, width=2.0):
     r"""T(e) [K]: e / c_d (``"constant"``) or :func:`aluminium_temperature`."""
-    if law == "constant":
-        return jnp.asarray(e) / c_d
-    if law == "aluminium":
-        return aluminium_temperature(e, width)
-    raise ValueError(f"thermo law must be one of {THERMO_LAWS}, got {law!r}")
+    return _law(law)[2](e, c_d, width)
