@@ -19,7 +19,9 @@ theta +- Gauss-Newton error, or the profile-likelihood interval where the fit co
 2-sigma one (theta +- 2 errors; for a profile interval each side doubled)? Also the GN-only coverage and,
 ``--profile-all``, the profile interval of every parameter at Delta chi^2 = 1 and 4 (frozen mode only).
 Summary: the fractions (with their binomial standard error). Acceptance (issue 14): 55-80 % inside 1 sigma,
->= 90 % inside 2 sigma. The curves are synthetic (fitting/README.md); nothing here is measured data.
+>= 90 % inside 2 sigma. Coverage is measured on the intervals as computed (``intervals_statistical`` where
+the fit widened them); ``summary.inflation`` is the widening factor that meets the targets
+(:func:`diffsph.fit.uncertainty.inflation_factor`), the figure ``COVERAGE_INFLATION`` quotes. The curves are synthetic (fitting/README.md); nothing here is measured data.
 
     python benchmarks/coverage.py --model oh --mode frozen --n 30      # ~1 min per record on 2 shared cores
     python benchmarks/coverage.py --model kv --mode coupled --n 10 --truth coupled
@@ -78,6 +80,7 @@ def main(argv=None):
     from diffsph.fit.history import reflection_time
     from diffsph.fit.problem import Problem
     from diffsph.fit.profile import profile_intervals
+    from diffsph.fit.uncertainty import coverage_fractions, inflation_factor, measured_inflation
 
     name, cfg_name = CASES[a.model]
     scene, model, truth, _ = MS.TRUTH[name]
@@ -129,6 +132,15 @@ def main(argv=None):
                 C.log(f"{n}: inside 1 sigma {d['one']['fraction']:.2f}, 2 sigma {d['two']['fraction']:.2f} (GN only "
                   f"{d['gn_one']['fraction']:.2f} / {d['gn_two']['fraction']:.2f}); pulls {d['pull_mean']:+.2f} +- "
                   f"{d['pull_std']}; profiled on {d['profiled']}")
+        k = inflation_factor(rows, names, truth) if rows else None
+        summ["inflation"] = dict(
+            factor=k, rule="diffsph.fit.uncertainty.inflation_factor (smallest k, steps of 0.05, with 2-sigma "
+                           "coverage >= 90 % and 1-sigma <= 80 % for every parameter)",
+            coverage_at_factor=coverage_fractions(rows, names, truth, k) if k else None,
+            in_code=measured_inflation(a.model, a.mode))
+        if final:
+            C.log(f"widening factor for the coverage targets: {k} (diffsph.fit.uncertainty.COVERAGE_INFLATION has "
+                  f"{summ['inflation']['in_code']})")
         out = dict(C.header(False), benchmark="coverage", definitions=__doc__, model=a.model, mode=a.mode,
                    truth_kind=truth_kind, start=a.start, truth=truth, truth_dx_m=truth_dx, truth_npz=a.truth_npz,
                    overrides=over, burnt_fraction=burnt,
@@ -150,12 +162,13 @@ def main(argv=None):
         row = dict(seed=seed, loss=rep["loss"], converged=rep["converged"], reason=rep["reason"],
                    convergence=rep.get("convergence"), forward_evals=rep["forward_evals"],
                    wall_s=time.perf_counter() - t1, params=rep["params"], stderr=rep["stderr"],
-                   intervals=rep.get("intervals"), screen=rep.get("profile_screen"),
+                   # the intervals as computed (before any measured widening: the widening is derived from these)
+                   intervals=rep.get("intervals_statistical") or rep.get("intervals"), screen=rep.get("profile_screen"),
                    issues=[i["kind"] for i in rep.get("issues", [])])
         inside = {}
         for n in names:
             v, se, tv = rep["params"][n], rep["stderr"][n], float(truth[n])
-            iv = rep["intervals"][n]
+            iv = row["intervals"][n]
             lo1, up1 = iv["lower"], iv["upper"]
             if iv["kind"] == "gauss-newton":
                 lo2, up2 = v - 2 * se, v + 2 * se

@@ -31,8 +31,10 @@ CASES = {
                     "--json", "--no-progress"], "json"),
     "exp6_burn": (["run", "exp6_burn", *SHORT, "--set", "run.t_end=7.5e-3", "--set", "run.n_snapshots=3",
                    "--json", "--no-progress", "--out", "{tmp}/burn.h5"], "json+curve"),
-    "fit_exp6_frozen": (["fit", "fitting/exp6.toml", "--set", 'fit.mode="frozen"', "--json", "--no-progress",
-                         "--no-cache"], "json"),
+    # uncertainty.inflate = "none": the intervals as computed, as when the golden file was recorded (the measured
+    # widening of issue 14 came later and is a reporting change, tested in tests/test_fit_inflation.py)
+    "fit_exp6_frozen": (["fit", "fitting/exp6.toml", "--set", 'fit.mode="frozen"', "--set", 'uncertainty.inflate="none"',
+                         "--json", "--no-progress", "--no-cache"], "json"),
 }
 
 #: entries that are not behaviour: timings, versions, dates, paths

@@ -89,6 +89,14 @@ def _human(rep) -> list:
             f = lambda q: "open" if q is None else f"{q:.5g}"  # noqa: E731
             pl = f"   profile-likelihood 1-sigma interval [{f(pr['lower'])}, {f(pr['upper'])}]{us}"
         lines.append(f"  {n:>10s} = {v:.6g}{us} +- {es}{rel}{pl}")
+    inf = rep.get("interval_inflation")
+    if inf and inf["factor"] != 1.0:
+        f = lambda q: "open" if q is None else f"{q:.5g}"  # noqa: E731
+        lines.append(f"  1-sigma intervals {inf['message']}: " + "; ".join(
+            f"{n} [{f(d['lower'])}, {f(d['upper'])}]{(' ' + _unit(n)) if _unit(n) else ''}"
+            for n, d in rep["intervals"].items()))
+    elif inf:
+        lines.append(f"  note: {inf['message']}")
     names, corr = rep["names"], rep.get("correlation")
     if corr is not None and len(names) > 1:
         lines.append("  correlation: " + "; ".join(f"{names[i]}/{names[j]} {corr[i][j]:+.3f}"

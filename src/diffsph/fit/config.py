@@ -66,6 +66,8 @@ Layout (every key but the experiments' ``name``/``scene``/``curve`` has a defaul
     kind = "fisher"              # fisher | sandwich
     profile = "auto"             # profile-likelihood intervals where Gauss-Newton's would be off by > 1.5x
                                  # (a screen: the loss at the ends of each GN interval); always | never
+    inflate = "measured"         # widen the intervals by the twin-measured factor of this model and mode
+                                 # (diffsph.fit.uncertainty.COVERAGE_INFLATION; coupled: not measured); none | factor
 
     [[experiment]]
     name = "exp6"
@@ -134,6 +136,10 @@ def _pos(v):
 
 def _nonneg(v):
     return None if v >= 0 else "must be >= 0"
+
+
+def _ge1(v):
+    return None if v >= 1 else "must be >= 1 (a widening)"
 
 
 def _pair(v):
@@ -219,6 +225,11 @@ FIT_SCHEMA: dict[str, dict[str, Key]] = {
                        "intervals would differ by more than 1.5x) | always (true) | never (false)",
                        choices=("auto", "always", "never")),
         "screen_factor": Key("float", 1.5, "profile = auto: the interval-width factor of the screen", _pos),
+        "inflate": Key("str", "measured", "widen the reported intervals: measured (by the factor the twin-ensemble "
+                       "coverage measured for this burn model and final-stage mode, diffsph.fit.uncertainty."
+                       "COVERAGE_INFLATION; none where it was not measured) | none | factor (by inflate_factor)",
+                       choices=("measured", "none", "factor")),
+        "inflate_factor": Key("float", 1.0, "inflate = factor: the widening factor (>= 1)", _ge1),
     },
 }
 

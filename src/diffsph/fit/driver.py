@@ -45,7 +45,7 @@ from .profile import gn_screen, profile_intervals
 from ..base.progress import bar, human_seconds
 from ..host.cost import estimate_steps
 from .progress import ProgressBar
-from .report import add_profile, add_screen, basin_issues, compare_modes, fit_report
+from .report import add_inflation, add_profile, add_screen, basin_issues, compare_modes, fit_report
 from .start import grid_start
 from .uncertainty import fit_uncertainty
 
@@ -322,6 +322,8 @@ def run_fit(fc, *, out=None, resume=None, progress: bool = False, callback=None,
         add_profile(report, prof)
     if screen is not None or prof is not None:
         report["profile_wall_s"] = time.perf_counter() - t_start - wall_fit
+    add_inflation(report, fc.uncertainty["inflate"], fc.uncertainty["inflate_factor"], fc.fit["burn_model"],
+                  final_stage)
     if fc.mode == "frozen+coupled" and status == "ok" and "coupled" in stage_results:
         report["frozen_vs_coupled"] = compare_modes(prob, stage_results)
     write(status, None, None, final_report=report, unc=unc)

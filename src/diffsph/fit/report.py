@@ -12,8 +12,9 @@ import numpy as np
 from ..burn.rates import R_MOL
 from .experiment import burn_params
 from .profile import profile_issues
+from .uncertainty import COVERAGE_TWO, measured_inflation, widen_interval
 
-__all__ = ["fit_report", "add_profile", "add_screen", "compare_modes", "basin_issues"]
+__all__ = ["fit_report", "add_profile", "add_screen", "add_inflation", "compare_modes", "basin_issues"]
 
 
 def _tau_cloud(prob, theta, names) -> list:
@@ -93,6 +94,34 @@ def add_profile(report, prof) -> None:
     report.setdefault("issues", []).extend(profile_issues(prof, report["stderr"]))
     for n, d in prof.items():
         report.setdefault("intervals", {})[n] = dict(lower=d["lower"], upper=d["upper"], kind="profile likelihood")
+
+
+def add_inflation(report, setting: str, factor: float, burn_model: str, stage: str) -> None:
+    """Widen the reported 1-sigma ``intervals`` (Gauss-Newton or profile) about the fitted values by a factor:
+    ``setting = "measured"`` the twin-ensemble factor of (``burn_model``, ``stage``)
+    (:data:`diffsph.fit.uncertainty.COVERAGE_INFLATION`), ``"factor"`` the given ``factor``, ``"none"``
+    nothing. The intervals as computed stay in ``intervals_statistical``; ``interval_inflation`` says which
+    factor, from where, or that the coverage of this model and mode was not measured. ``stderr`` is never
+    changed (it is the Gauss-Newton error)."""
+    if "intervals" not in report or setting == "none":
+        return
+    if setting == "factor":
+        k, source = float(factor), "uncertainty.inflate_factor (set by the config)"
+    else:
+        m = measured_inflation(burn_model, stage)
+        if m is None:
+            report["interval_inflation"] = dict(factor=1.0, source=None, measured=False, message=(
+                f"the coverage of {stage}-mode {burn_model} intervals has not been measured on a twin ensemble: "
+                "the intervals are as computed (statistical only)"))
+            return
+        k, source = m
+    report["intervals_statistical"] = {n: dict(d) for n, d in report["intervals"].items()}
+    for n, d in report["intervals"].items():
+        lo, up = widen_interval(report["params"][n], d["lower"], d["upper"], k)
+        report["intervals"][n] = dict(lower=lo, upper=up, kind=f"{d['kind']}, widened x{k:g}")
+    report["interval_inflation"] = dict(factor=k, source=source, measured=setting == "measured", message=(
+        f"widened x{k:g}" + (f" (the smallest widening that puts the truth of >= {COVERAGE_TWO:.0%} of the twin "
+                             f"records of {source} inside 2 sigma)" if setting == "measured" else " (set by the config)")))
 
 
 def add_screen(report, screen, factor) -> None:

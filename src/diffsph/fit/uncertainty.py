@@ -76,7 +76,8 @@ import numpy as np
 from .optimize.evaluators import evaluators
 from .transforms import ParamSpace
 
-__all__ = ["Issue", "Uncertainty", "gauss_newton_uncertainty", "fit_uncertainty"]
+__all__ = ["Issue", "Uncertainty", "gauss_newton_uncertainty", "fit_uncertainty", "COVERAGE_INFLATION",
+           "widen_interval", "coverage_fractions", "inflation_factor", "measured_inflation"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -330,3 +331,75 @@ def fit_uncertainty(result, residual_fn, *, sigma_known: bool, space: Optional[P
     return gauss_newton_uncertainty(J, result.loss, sigma_known=sigma_known, dtheta_dz_diag=D,
                                     theta=theta, names=names, n_linear=n_linear,
                                     residuals=r, **kwargs)
+
+
+# ------------------------------------------------------------------------------------ measured widening
+
+#: The coverage targets of the reported intervals (issue 14): the truth inside the 1-sigma interval on
+#: 55-80 % of twin records and inside the 2-sigma one on >= 90 %.
+COVERAGE_ONE = (0.55, 0.80)
+COVERAGE_TWO = 0.90
+
+#: Measured widening of the reported intervals, by (fit.burn_model, the mode of the final stage): the factor
+#: :func:`inflation_factor` found on the twin ensemble in the file named (``benchmarks/coverage.py``; synthetic
+#: records with the shipped camera corruption, fitted by the shipped configs). Coupled mode has no entry: its
+#: coverage has not been measured, so its intervals are reported as computed (and the report says so).
+#: ``tests/test_fit_inflation.py`` recomputes each factor from its file.
+COVERAGE_INFLATION = {
+    ("oh", "frozen"): (1.2, "benchmarks/results/coverage_oh_frozen_frozen_config.json"),
+    ("kv", "frozen"): (1.5, "benchmarks/results/coverage_kv_frozen_frozen_config.json"),
+}
+
+
+def widen_interval(value: float, lower, upper, factor: float):
+    """``(lower', upper')`` = each side of ``[lower, upper]`` about ``value`` times ``factor``
+    (``lower' = value - factor (value - lower)``); an open side (None) stays open."""
+    lo = None if lower is None else float(value - factor * (value - lower))
+    up = None if upper is None else float(value + factor * (upper - value))
+    return lo, up
+
+
+def coverage_fractions(rows, names, truth, factor: float = 1.0) -> dict:
+    """Per parameter ``(one, two)``: the fractions of ``rows`` whose truth lies inside the reported 1-sigma
+    interval widened by ``factor``, and inside the 2-sigma one (each side doubled) widened by ``factor``.
+
+    ``rows``: twin-ensemble records as ``benchmarks/coverage.py`` writes them (``params``, ``intervals`` =
+    the report's 1-sigma intervals, Gauss-Newton or profile-likelihood, ``converged``); only converged records
+    count. ``truth``: the true value of each name."""
+    use = [r for r in rows if r.get("converged")]
+    out = {}
+    for n in names:
+        tv = float(truth[n])
+        one = two = 0
+        for r in use:
+            v, iv = r["params"][n], r["intervals"][n]
+            for mult, _ in ((1.0, "one"), (2.0, "two")):
+                lo, up = widen_interval(v, iv["lower"], iv["upper"], mult * factor)
+                inside = (lo is None or lo <= tv) and (up is None or tv <= up)
+                if mult == 1.0:
+                    one += inside
+                else:
+                    two += inside
+        m = max(len(use), 1)
+        out[n] = (one / m, two / m)
+    return out
+
+
+def inflation_factor(rows, names, truth, step: float = 0.05, k_max: float = 3.0) -> Optional[float]:
+    """The smallest widening k = 1, 1 + step, ... <= k_max for which every parameter's coverage
+    (:func:`coverage_fractions`) meets the targets: inside 2 sigma on >= :data:`COVERAGE_TWO` of the records
+    and inside 1 sigma on at most ``COVERAGE_ONE[1]``; None when no k does (widening cannot mend an ensemble
+    whose 1-sigma coverage passes 80 % before its 2-sigma one reaches 90 %: the intervals are then wrong in
+    shape, not just in width)."""
+    n_steps = int(round((k_max - 1.0) / step))
+    for i in range(n_steps + 1):
+        k = round(1.0 + i * step, 10)
+        fr = coverage_fractions(rows, names, truth, k)
+        if all(two >= COVERAGE_TWO for _, two in fr.values()):
+            return k if all(one <= COVERAGE_ONE[1] for one, _ in fr.values()) else None
+    return None
+
+
+def measured_inflation(burn_model: str, stage: str):
+    """``(factor, source)`` of :data:`COVERAGE_INFLATION` for a burn model and final-stage mode, or None."""
+    return COVERAGE_INFLATION.get((burn_model, stage))
