@@ -17,6 +17,7 @@ import contextlib
 import io
 import os
 import random
+import socket
 from pathlib import Path
 
 import pytest
@@ -63,6 +64,27 @@ GRID_PARAMS = ["T_ign=700:760:5", "T_ign=nan:760:5", "T_ign=700:inf:5", "T_ign=7
                "nosuch=1:2:3", "=1:2:3", "", "T_ign", "T_ign=1:2", "T_ign[7]=700:760:3", "c2=1e-300:1e300:4:log"]
 
 
+def _free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _launches():
+    """Bad multi-process launches of ``grid`` (and one good one-process launch): refused before JAX's runtime
+    starts -- a coordinator nobody runs (process 1) or nobody joins (process 0) after a short timeout."""
+    nobody = f"127.0.0.1:{_free_port()}"
+    two = ["--num-processes", "2"]
+    at = [*two, "--coordinator", nobody]
+    bad = [["--num-processes", "0"], ["--num-processes", "-3"], ["--num-processes", "abc"], two,
+           [*at, "--process-id", "2"], [*at, "--process-id", "-1"], [*at, "--process-id", "1.5"], ["--process-id", "0"],
+           ["--coordinator", nobody], ["--distributed"], ["--distributed", "--process-id", "1"],
+           [*at, "--process-id", "1", "--connect-timeout", "0.3"], [*at, "--process-id", "0", "--connect-timeout", "0.3"]]
+    bad += [[*two, "--process-id", "1", "--coordinator", c] for c in ("nohost", "h:0", "h:99999", ":61234", "", "h:p")]
+    bad += [[*at, "--process-id", "1", "--connect-timeout", t] for t in ("nan", "inf", "0", "-1", "abc")]
+    return bad + [["--num-processes", "1"]]
+
+
 def _cases(run_file: Path, fit_like: Path, text: Path, empty: Path, d: Path):
     rng = random.Random(17)
     cases = []
@@ -101,8 +123,10 @@ def _cases(run_file: Path, fit_like: Path, text: Path, empty: Path, d: Path):
         cases.append(["grid", str(FIT_CFG), *DX16, *ps, "--out", str(d / "g.h5")])
     for b in ["0", "-1", "nan", "abc", "1e300"]:
         cases.append(["grid", str(FIT_CFG), *DX16, "--param", "T_ign=700:760:5", "--batch-size", b])
-    for a in [["--png", str(d / "g.gif")], ["--png", "/proc/g.png"], ["--mode", "hot"], []]:
+    for a in [["--png", str(d / "g.gif")], ["--png", "/proc/g.png"], ["--mode", "hot"], [], ["--restart"]]:
         cases.append(["grid", str(FIT_CFG), *DX16, "--param", "T_ign=700:760:5", *a])
+    for a in _launches():
+        cases.append(["grid", str(FIT_CFG), *DX16, "--param", "T_ign=700:760:5", "--out", str(d / "g.h5"), *a])
     for a in [["--observed-time", "nan"], ["--observed-time", "inf"], ["--observed-time", "-1"],
               ["--observed-time", "1e300"], ["--step", "0"], ["--step", "-2"], ["--step", "1.5"], ["--step", "abc"],
               ["--set", "cloud.T0=inf"], ["--set", "cloud.theta_d=2"], ["--set", "burn.model=oh"],
@@ -140,6 +164,8 @@ def test_generated_bad_inputs_keep_the_contract(files, tmp_path, monkeypatch):
     monkeypatch.setattr(cli_ignition, "run_scene", _stub)
     monkeypatch.setattr(driver, "prepare_problem", _stub)
     monkeypatch.setenv("DIFFSPH_CACHE", "off")
+    for v in ("SLURM_JOB_ID", "OMPI_MCA_orte_hnp_uri", "KUBERNETES_SERVICE_HOST"):  # --distributed finds no cluster
+        monkeypatch.delenv(v, raising=False)
     monkeypatch.chdir(tmp_path)
     before = {p for p in files["dir"].rglob("*")}
     cases = _cases(files["run"], files["fit_like"], files["text"], files["empty"], tmp_path)

@@ -3,7 +3,8 @@
     diffsph fit CONFIG.toml [--set section.key=value]... [--json] [--out FIT.h5] [--resume FIT.h5]
                 [--progress|--no-progress]
     diffsph grid CONFIG.toml --param NAME=LO:HI:N[:log] ... [--mode frozen|coupled] [--batch-size B]
-                 [--out G.h5] [--png G.png] [--format png|pdf|svg] [--json] [--no-curves]
+                 [--out G.h5] [--png G.png] [--format png|pdf|svg] [--json] [--no-curves] [--restart]
+                 [--coordinator HOST:PORT --num-processes N --process-id I | --distributed] [--connect-timeout S]
 
 Before an inert history is run (not cached) and before a coupled stage, a line on stderr says what it
 costs: particles, steps and the cost model's time (:func:`diffsph.host.cost.estimate_steps`). The human
@@ -19,18 +20,33 @@ anything is run or written, so a bad input leaves no output file.
 Exit codes of ``fit``: 0 the fit ran to its end (``converged`` says whether it met its tolerance);
 2 a user error; 3 the simulation went non-finite (the best point so far is saved); 130 Ctrl-C (the
 best point so far is saved; ``--resume`` continues).
+
+``grid`` with ``--out G.h5`` saves its finished batches after every batch in ``G.h5.partial``
+(:func:`diffsph.fit.grid.write_partial`, atomic); the same command run again continues from it (only
+the missing batches are evaluated) -- automatically, so a killed or requeued job (SLURM ``--requeue``)
+needs no other command; a checkpoint of another grid (config, curves, axes, mode, batch size or
+``--no-curves`` differ) is refused with one line, and ``--restart`` discards it. The checkpoint is
+removed once ``G.h5`` is written. Ctrl-C: exit 130, the finished batches saved. Exit codes otherwise
+as ``fit``'s.
+
+Several processes (``--coordinator/--num-processes/--process-id`` or ``--distributed``;
+:mod:`diffsph.fit.processes`): started once here, before any JAX computation; each checks its inputs
+and all stop together, one line each, when any of them refuses (process 0 alone probes ``--out`` and
+reads the checkpoint); process 0 writes the files and prints, the others exit 0 printing nothing.
 """
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 from ..base.errors import DiffsphError
 from ..base.progress import bar
 from ..base.text import dumps
 from ..burn.rates import PARAM_UNITS
-from ..fit import driver, grid
+from ..fit import driver, grid, processes
 from ..fit.config import load_fit_config
 from ..fit.fitfile import read_fit_file
+from ..fit.processes import DEFAULT_TIMEOUT_S, Launch, parse_launch
 from ..fit.problem import Problem
 from ..plots.landscape import plot_landscape
 from ..plots.run import FORMATS
@@ -173,6 +189,28 @@ def run_fit(args) -> int:
 
 # --------------------------------------------------------------------------------------------- grid
 
+def add_launch_arguments(p) -> None:
+    """The options that start a command as several processes of one JAX program
+    (:mod:`diffsph.fit.processes`; docs/fitting.md, "Grids across machines")."""
+    g = p.add_argument_group("several processes (one per host or device group; every process runs the same "
+                             "command; process 0 writes --out and prints, the others stay quiet)")
+    g.add_argument("--coordinator", metavar="HOST:PORT",
+                   help="process 0's address, the same in every process (process 0 listens on PORT)")
+    g.add_argument("--num-processes", type=int, metavar="N", help="how many processes (default 1: this one alone)")
+    g.add_argument("--process-id", type=int, metavar="I", help="this process's number, 0..N-1")
+    g.add_argument("--distributed", action="store_true",
+                   help="take the values not given from the cluster's environment (SLURM srun, Open MPI mpirun), "
+                        "as jax.distributed.initialize detects them")
+    g.add_argument("--connect-timeout", type=float, metavar="S",
+                   help=f"seconds every process waits for all to connect (default {DEFAULT_TIMEOUT_S:g})")
+
+
+def launch_from(args) -> Launch:
+    """The :class:`~diffsph.fit.processes.Launch` of ``add_launch_arguments``' options (checked, one line)."""
+    return parse_launch(args.coordinator, args.num_processes, args.process_id, args.distributed,
+                        args.connect_timeout)
+
+
 def add_grid_arguments(p) -> None:
     _add_common(p)
     p.add_argument("--param", dest="params", action="append", default=[], metavar="NAME=LO:HI:N[:log]",
@@ -188,9 +226,27 @@ def add_grid_arguments(p) -> None:
     p.add_argument("--format", choices=FORMATS, default=None, help="format of the default figure next to --out "
                                                                    "(default png)")
     p.add_argument("--no-curves", action="store_true", help="do not keep the model curves of every point")
+    p.add_argument("--restart", action="store_true",
+                   help="discard the checkpoint beside --out (G.h5.partial) and start the grid over; without it a "
+                        "rerun of the same command continues from the checkpoint, and one of another grid is refused")
+    add_launch_arguments(p)
+
+
+def _grid_outputs(args):
+    """``--out``, the figure and the checkpoint beside ``--out``, each probed (process 0 only)."""
+    dest = check_out(args.out) if args.out is not None else None
+    png = check_out(args.png, "--png") if args.png is not None else (
+        dest.with_suffix(f".{args.format or 'png'}") if dest else None)
+    if png is not None and png != dest:
+        check_out(str(png), "--png")
+    partial = grid.partial_path(dest) if dest is not None else None
+    if partial is not None:
+        check_out(str(partial), "--out's checkpoint")
+    return dest, png, partial
 
 
 def run_grid(args) -> int:
+    launch = launch_from(args)
     fc = load_fit_config(args.config, args.overrides)
     if args.no_cache:
         fc.fit["cache"] = False
@@ -199,49 +255,86 @@ def run_grid(args) -> int:
     axes = [grid.parse_axis(t) for t in args.params]
     if args.batch_size is not None and args.batch_size < 1:
         raise DiffsphError("grid: --batch-size must be >= 1")
-    dest = check_out(args.out) if args.out is not None else None
-    png = check_out(args.png, "--png") if args.png is not None else (
-        dest.with_suffix(f".{args.format or 'png'}") if dest else None)
-    if png is not None and png.suffix.lstrip(".").lower() not in FORMATS:
-        raise DiffsphError(f"--png {png}: the figure's suffix must be one of {', '.join('.' + f for f in FORMATS)}")
-    if png is not None and png != dest:
-        check_out(str(png), "--png")
+    if args.restart and args.out is None:
+        raise DiffsphError("grid: --restart discards the checkpoint beside --out; there is none without --out")
+    if args.png is not None and Path(args.png).suffix.lstrip(".").lower() not in FORMATS:
+        raise DiffsphError(f"--png {args.png}: the figure's suffix must be one of {', '.join('.' + f for f in FORMATS)}")
     mode = args.mode or ("coupled" if fc.mode == "coupled" else "frozen")
-    prob = Problem(fc)
-    for a in axes:
-        if a.experiment is not None and a.field in prob.names and a.name not in prob.space.names:
-            raise DiffsphError(f"--param {a.name}: {a.field} is shared in this config; use --param {a.field}=...")
-    progress = progress_setting(args)
-    driver.prepare_problem(prob, progress=progress, log=lambda s: err(f"diffsph: {s}"))
-    n_points = 1
-    for a in axes:
-        n_points *= a.n
-    pbar = bar(n_points, desc=f"grid ({mode})", unit="point", progress=progress)
-
-    def show(i, total):
-        pbar.update(i - pbar.n)
-
-    batch = args.batch_size or (1024 if mode == "frozen" else 256)
-    try:
-        res = grid.evaluate_grid(prob, axes, mode=mode, batch_size=batch, keep_curves=not args.no_curves,
-                                 progress=show)
-    finally:
-        pbar.close()
+    processes.start(launch)
+    leader = processes.is_leader()
+    with processes.native_stdout_quiet():
+        rc, res, prob, dest, png, partial = _evaluate_grid(args, fc, axes, mode, leader)
+    if rc is not None:
+        return rc
     if dest is not None:
         grid.write_grid_file(dest, res, prob, fc.text)
+        if partial.exists():
+            partial.unlink()
     if png is not None:
         plot_landscape(res, png)
     s = res.summary()
     if args.json:
         out(dumps(s, indent=2))
     else:
-        b = s["best"]
+        b, nb = s["best"], s["batches"]
         rate = "n/a" if s["points_per_s"] is None else f"{s['points_per_s']:.4g}"
+        resumed = f", {nb['resumed']} of {nb['total']} batches resumed" if nb["resumed"] else ""
+        procs = f" in {s['n_processes']} processes" if s["n_processes"] > 1 else ""
         out(f"grid ({mode}): {s['n_points']} points in {s['wall_s']:.2f} s ({rate} points/s over the {s['run_s']:.3g} s "
-            f"of evaluation, after {s['compile_s']:.1f} s compile; batch {s['batch_size']} on {s['n_devices']} device(s))")
+            f"of evaluation, after {s['compile_s']:.1f} s compile; batch {s['batch_size']} on {s['n_devices']} "
+            f"device(s){procs}{resumed})")
         out("  best: loss " + f"{b['loss']:.6g} at " + ", ".join(
             f"{k}={v:.6g}{(' ' + _unit(k)) if _unit(k) else ''}" for k, v in b["params"].items()))
     for p in (dest, png):
         if p is not None:
             err(f"wrote {p}")
     return 0
+
+
+def _evaluate_grid(args, fc, axes, mode, leader):
+    """``run_grid`` once the processes are started: the checks (agreed by every process), then the
+    batches. ``(exit code, None...)`` when the command ends here (Ctrl-C; a process other than 0),
+    else ``(None, result, problem, --out, figure, checkpoint)``."""
+    failure, plan, dest, png, partial, resume = None, None, None, None, None, None
+    try:
+        if leader:
+            dest, png, partial = _grid_outputs(args)
+        prob = Problem(fc)
+        for a in axes:
+            if a.experiment is not None and a.field in prob.names and a.name not in prob.space.names:
+                raise DiffsphError(f"--param {a.name}: {a.field} is shared in this config; use --param {a.field}=...")
+        batch = args.batch_size or (1024 if mode == "frozen" else 256)
+        plan = grid.plan_grid(prob, axes, mode, batch, keep_curves=not args.no_curves,
+                              identity=json.dumps([fc.text, list(args.overrides)]))
+        if partial is not None and partial.exists() and not args.restart:
+            resume = grid.read_partial(partial, plan, prob)
+    except DiffsphError as e:
+        failure = e
+    processes.agree(failure, plan.key.encode() if plan else b"", "grid (config, curves, axes, mode or batch size)")
+    progress = progress_setting(args) if leader else False
+    driver.prepare_problem(prob, progress=progress, log=(lambda s: err(f"diffsph: {s}")) if leader else None)
+    processes.agree(token=processes.fingerprint(prob.data(mode)), what="inert history",
+                    hint="the processes must compute the same history (the same diffsph, JAX and CPU kind) or "
+                         "read it from one shared DIFFSPH_CACHE")
+    if resume is not None:
+        err(f"diffsph: resuming {partial}: {resume.n_done} of {plan.n_batches} batches done")
+    pbar = bar(plan.n_points, desc=f"grid ({mode})", unit="point", progress=progress)
+
+    def show(i, total):
+        pbar.update(i - pbar.n)
+
+    try:
+        res = grid.evaluate_grid(prob, plan=plan, resume=resume, progress=show,
+                                 on_batch=(lambda part: grid.write_partial(partial, plan, part)) if partial else None)
+    except KeyboardInterrupt:
+        saved = grid.saved_batches(partial, plan) if partial is not None else 0
+        if not saved:
+            raise
+        err(f"diffsph: interrupted; {saved} of {plan.n_batches} batches are saved in {partial}: rerun the same "
+            "command to continue")
+        return 130, None, None, None, None, None
+    finally:
+        pbar.close()
+    if not leader:
+        return 0, None, None, None, None, None
+    return None, res, prob, dest, png, partial
