@@ -192,8 +192,9 @@ def run_fit(args) -> int:
 def add_launch_arguments(p) -> None:
     """The options that start a command as several processes of one JAX program
     (:mod:`diffsph.fit.processes`; docs/fitting.md, "Grids across machines")."""
-    g = p.add_argument_group("several processes (one per host or device group; every process runs the same "
-                             "command; process 0 writes --out and prints, the others stay quiet)")
+    g = p.add_argument_group("several processes", "one per host or device group, one JAX program: every process runs "
+                             "the same command on the same files; process 0 writes --out and prints, the others "
+                             "print nothing (docs/fitting.md, 'Grids across machines')")
     g.add_argument("--coordinator", metavar="HOST:PORT",
                    help="process 0's address, the same in every process (process 0 listens on PORT)")
     g.add_argument("--num-processes", type=int, metavar="N", help="how many processes (default 1: this one alone)")
@@ -220,7 +221,9 @@ def add_grid_arguments(p) -> None:
     p.add_argument("--batch-size", type=int, default=None, metavar="B",
                    help="grid points per vmapped batch (bounds memory; default 1024 in frozen mode, where it was "
                         "1.5x faster than 256 on 2 cores, and 256 in coupled mode)")
-    p.add_argument("--out", metavar="G.h5", help="write the grid (loss, axes, curves) to this HDF5 file, atomically")
+    p.add_argument("--out", metavar="G.h5", help="write the grid (loss, axes, curves) to this HDF5 file, atomically; "
+                                                 "the finished batches are saved in G.h5.partial after every batch "
+                                                 "and the same command run again continues from them")
     p.add_argument("--png", metavar="G.png", help="loss-landscape figure (default: next to --out; its suffix, or "
                                                   "--format, picks png, pdf or svg)")
     p.add_argument("--format", choices=FORMATS, default=None, help="format of the default figure next to --out "
