@@ -23,10 +23,21 @@ Summary: the fractions (with their binomial standard error). Acceptance (issue 1
 
     python benchmarks/coverage.py --model oh --mode frozen --n 30      # ~1 min per record on 2 shared cores
     python benchmarks/coverage.py --model kv --mode coupled --n 10 --truth coupled
+
+Split over processes with the launch options of ``diffsph grid`` (``--coordinator HOST:PORT
+--num-processes N --process-id I``, or ``--distributed`` under SLURM's ``srun``; docs/fitting.md,
+"Grids across machines"): every process computes the truth, process ``I`` fits the records ``k`` with
+``k % N == I`` on its own devices, and after every round of ``N`` records the rows are gathered
+(:func:`diffsph.fit.processes.gather_bytes`) to process 0, which alone logs and writes the results.
+A row goes through JSON in one process too, so the rows are the same however many processes fitted
+them (all but ``wall_s``: each record's fit is the same program on one process's devices; measured:
+``--n 3 --set 'fit.overrides=["numerics.dx=16e-3"]'`` gave equal rows and summary in one process, 151
+s, and in two over loopback, 113 s, on 2 shared cores).
 """
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 import sys
@@ -42,6 +53,10 @@ CASES = {"kv": ("exp6_kv", "exp6_kv.toml"), "oh": ("exp6", "exp6.toml")}
 
 
 def main(argv=None):
+    from diffsph.base.errors import DiffsphError
+    from diffsph.cli.fit import add_launch_arguments, launch_from
+    from diffsph.fit import processes
+
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--model", choices=sorted(CASES), default="oh")
     ap.add_argument("--mode", choices=("frozen", "coupled"), default="frozen")
@@ -59,10 +74,18 @@ def main(argv=None):
     ap.add_argument("--from-log", default=None, metavar="LOG",
                     help="rebuild the results of a stopped run from its log lines (no fits): what this script "
                          "wrote to stderr before it was stopped")
+    add_launch_arguments(ap)
     a = ap.parse_args(argv)
     truth_kind = a.truth or a.mode
     if a.from_log:
         return from_log(a, truth_kind)
+    try:
+        launch = launch_from(a)
+        processes.start(launch)  # before any JAX computation
+    except DiffsphError as e:
+        print(f"coverage: error: {e}", file=sys.stderr)
+        return 2
+    leader = processes.is_leader()
 
     import jax
 
@@ -89,6 +112,10 @@ def main(argv=None):
     names = fc0.names
     if a.start == "truth":
         fc0 = load_fit_config(cfg_path, over + [f"params.{n}.init={float(truth[n])!r}" for n in names])
+    if launch.multi and fc0.start["method"] == "grid":
+        print("coverage: error: start.method = \"grid\" lays its grid over every process's devices; records fitted "
+              "one per process cannot use it", file=sys.stderr)
+        return 2
     t0 = time.perf_counter()
     truth_dx = None
     if truth_kind == "coupled" and a.truth_npz:
@@ -110,7 +137,9 @@ def main(argv=None):
         rate = np.concatenate([[0.0], I])
         t_ref = float(e.t_ref)
         burnt = math.nan
-    C.log(f"{a.model}: {truth_kind} truth in {time.perf_counter() - t0:.0f} s; fits in {a.mode} mode, start {a.start}")
+    if leader:
+        C.log(f"{a.model}: {truth_kind} truth in {time.perf_counter() - t0:.0f} s; fits in {a.mode} mode, start "
+              f"{a.start}" + (f"; {launch.num_processes} processes" if launch.multi else ""))
     def write(final):
         # the results so far (after every record: a stopped ensemble keeps what it measured)
         summ = dict(n=len(rows), converged=sum(bool(r["converged"]) for r in rows))
@@ -131,14 +160,13 @@ def main(argv=None):
                   f"{d['pull_std']}; profiled on {d['profiled']}")
         out = dict(C.header(False), benchmark="coverage", definitions=__doc__, model=a.model, mode=a.mode,
                    truth_kind=truth_kind, start=a.start, truth=truth, truth_dx_m=truth_dx, truth_npz=a.truth_npz,
-                   overrides=over, burnt_fraction=burnt,
+                   overrides=over, burnt_fraction=burnt, processes=launch.num_processes,
                    rows=rows, summary=summ, complete=final, n_requested=a.n,
                    loadavg_after=C.loadavg())
         tail = f"_{a.tag}" if a.tag else ""
         C.write_json(out, os.path.join(HERE, "results", f"coverage_{a.model}_{a.mode}_{truth_kind}_{a.start}{tail}.json"))
 
-    rows = []
-    for k in range(a.n):
+    def fit_record(k):
         seed = a.seed0 + k
         t, y, sd, _ = MS.corrupt(t_sim, rate, t_ref, np.random.default_rng(seed))
         curve = Curve(t=np.asarray(t, float), y=np.asarray(y, float), sigma=np.asarray(sd, float),
@@ -176,12 +204,29 @@ def main(argv=None):
                                            which=[list(prob.names).index(n)], jac="fwd")[n]
                     inside[n][f"profile_{tag}"] = within(pr["lower"], pr["upper"])
         row["inside"] = inside
-        rows.append(row)
-        C.log(f"seed {seed}: " + ", ".join(
-            f"{n} = {rep['params'][n]:.5g} +- {rep['stderr'][n]:.3g} (pull {inside[n]['pull']:+.2f}, "
-            f"{inside[n]['kind']}, 1s {'in' if inside[n]['one'] else 'OUT'})" for n in names)
-              + f"; {rep['reason']}, {rep['forward_evals']} evals, {row['wall_s']:.0f} s")
-        write(False)
+        return row
+
+    # round r: process I fits record r * N + I; the rows go through JSON (numpy scalars as Python
+    # ones, NaN kept) and, with several processes, to every process
+    P = launch.num_processes
+    rows = []
+    for r in range(-(-a.n // P)):
+        k = r * P + launch.process_id
+        mine = fit_record(k) if k < a.n else None
+        for got in processes.gather_bytes(json.dumps(mine, default=lambda o: np.asarray(o).tolist()).encode()):
+            row = json.loads(got)
+            if row is None:
+                continue
+            rows.append(row)
+            if leader:
+                C.log(f"seed {row['seed']}: " + ", ".join(
+                    f"{n} = {row['params'][n]:.5g} +- {row['stderr'][n]:.3g} (pull {row['inside'][n]['pull']:+.2f}, "
+                    f"{row['inside'][n]['kind']}, 1s {'in' if row['inside'][n]['one'] else 'OUT'})" for n in names)
+                      + f"; {row['reason']}, {row['forward_evals']} evals, {row['wall_s']:.0f} s")
+        if leader:
+            write(False)
+    if not leader:
+        return 0
     write(True)
     return 0
 

@@ -8,6 +8,8 @@
   and ends with the uninterrupted grid's loss array, to the bit; the checkpoint is then gone.
 * A checkpoint of another grid is refused (one line, exit 2, nothing written) and ``--restart``
   discards it.
+* The collectives on their own (two processes): every process's bytes gathered in order (what the
+  coverage benchmark gathers its records with), process 0's arrays shared, a differing token refused.
 
 The grid is 7 x 6 = 42 points of the frozen loss at the test resolution (dx = 16 mm) in batches of 8
 (6 batches, the last of 2 points); the inert history is the session's cached one (tests/test_fit_driver.py).
@@ -162,3 +164,48 @@ def test_a_checkpoint_of_another_grid_is_refused_and_restart_discards_it(one, tm
     s = json.loads(o)
     assert s["n_points"] == 48 and s["batches"] == dict(total=N_BATCHES, evaluated=N_BATCHES, resumed=0)
     assert out.exists() and not part.exists()
+
+
+#: run by each of two processes: the collectives of diffsph.fit.processes on their own (what the coverage
+#: benchmark gathers its records with), printing what it got as one JSON line
+_COLLECTIVES = """
+import json, sys
+import numpy as np
+from diffsph.base.errors import DiffsphError
+from diffsph.fit import processes
+i, port = int(sys.argv[1]), sys.argv[2]
+processes.start(processes.parse_launch(f"127.0.0.1:{port}", 2, i, timeout_s=120))
+got = processes.gather_bytes([b"", "process one: \\u00e9".encode()][i])
+shared = processes.share((np.arange(3.0) * (i + 1), np.asarray([7 * (i + 1)], np.int32)))
+processes.agree(token=b"same")
+try:
+    processes.agree(token=b"mine %d" % i, what="token")
+    mismatch = None
+except DiffsphError as e:
+    mismatch = str(e)
+print(json.dumps(dict(got=[g.decode() for g in got], shared=[s.tolist() for s in shared], mismatch=mismatch,
+                      leader=processes.is_leader())))
+"""
+
+
+def test_two_processes_gather_and_share_exact_values_and_refuse_a_differing_token():
+    src = str(Path(diffsph.__file__).resolve().parents[1])
+    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
+    env.update(PYTHONPATH=os.pathsep.join([src, env.get("PYTHONPATH", "")]), JAX_PLATFORMS="cpu")
+    port = str(_free_port())
+    procs = [subprocess.Popen([sys.executable, "-c", _COLLECTIVES, str(i), port], stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True, env=env) for i in (0, 1)]
+    try:
+        res = [p.communicate(timeout=120) for p in procs]
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+    assert [p.returncode for p in procs] == [0, 0], [e for _, e in res]
+    r = [json.loads(o.strip().splitlines()[-1]) for o, _ in res]
+    for k, q in enumerate(r):
+        assert q["got"] == ["", "process one: \u00e9"]  # every payload, in process order, lengths kept
+        assert q["shared"] == [[0.0, 1.0, 2.0], [7]]  # process 0's values everywhere
+        assert q["mismatch"] == "process 1's token differs from process 0's: every process must run the same " \
+                                "command on the same files"
+        assert q["leader"] == (k == 0)

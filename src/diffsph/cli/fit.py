@@ -193,7 +193,7 @@ def add_launch_arguments(p) -> None:
     """The options that start a command as several processes of one JAX program
     (:mod:`diffsph.fit.processes`; docs/fitting.md, "Grids across machines")."""
     g = p.add_argument_group("several processes", "one per host or device group, one JAX program: every process runs "
-                             "the same command on the same files; process 0 writes --out and prints, the others "
+                             "the same command on the same files; process 0 writes the output and prints, the others "
                              "print nothing (docs/fitting.md, 'Grids across machines')")
     g.add_argument("--coordinator", metavar="HOST:PORT",
                    help="process 0's address, the same in every process (process 0 listens on PORT)")

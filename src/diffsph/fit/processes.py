@@ -29,7 +29,8 @@ rendezvous so that it meets at the same address.
 
 After :func:`start`: :func:`is_leader`, :func:`agree` (every process's checks passed, and every
 process computed the same token, e.g. the grid's key), :func:`share` (process 0's arrays to every
-process) and :func:`native_stdout_quiet` (gloo prints ``[Gloo] Rank 0 is connected to 1 peer ranks``
+process), :func:`gather_bytes` (every process's bytes to every process: the coverage benchmark's
+records, each fitted by one process on its own devices) and :func:`native_stdout_quiet` (gloo prints ``[Gloo] Rank 0 is connected to 1 peer ranks``
 on the C file descriptor 1 at the first collective, which would land in ``--json`` output). With one
 process all of them are plain no-ops and nothing is started.
 """
@@ -61,7 +62,7 @@ except ImportError:  # pragma: no cover - a jax without it: --distributed then n
     ClusterEnv = None
 
 __all__ = ["Launch", "parse_launch", "start", "started", "is_leader", "agree", "fingerprint", "share",
-           "native_stdout_quiet", "DEFAULT_TIMEOUT_S"]
+           "gather_bytes", "native_stdout_quiet", "DEFAULT_TIMEOUT_S"]
 
 #: seconds every process waits for the others to connect (jax.distributed.initialize's default)
 DEFAULT_TIMEOUT_S = 300.0
@@ -356,6 +357,19 @@ def share(tree):
     if not _STATE["launch"].multi:
         return tree
     return jax.tree.map(np.asarray, multihost_utils.broadcast_one_to_all(tree))
+
+
+def gather_bytes(payload: bytes) -> list:
+    """Every process's ``payload`` (any length, empty included), in process order, on every process:
+    lengths first, then the payloads padded to the longest (two ``process_allgather`` calls). One
+    process: ``[payload]``."""
+    if not _STATE["launch"].multi:
+        return [payload]
+    sizes = np.asarray(multihost_utils.process_allgather(np.asarray([len(payload)], np.int32))).reshape(-1)
+    buf = np.zeros(max(1, int(sizes.max())), np.uint8)
+    buf[:len(payload)] = np.frombuffer(payload, np.uint8)
+    every = np.asarray(multihost_utils.process_allgather(buf))
+    return [every[i, :int(n)].tobytes() for i, n in enumerate(sizes)]
 
 
 @contextlib.contextmanager
