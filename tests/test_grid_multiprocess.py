@@ -59,25 +59,31 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def test_two_processes_over_loopback_give_the_one_process_grid(one, tmp_path):
-    s1 = one["summary"]
-    assert s1["n_processes"] == 1 and s1["batches"] == dict(total=N_BATCHES, evaluated=N_BATCHES, resumed=0)
-    src = str(Path(diffsph.__file__).resolve().parents[1])  # this checkout's package, first on the path
-    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}  # one CPU device per process
+def _two_processes(argv_of, timeout, cwd=None):
+    """Run ``argv_of(0)`` and ``argv_of(1)`` at once, with this checkout's package first on the path and one
+    CPU device each; ``[(exit code, stdout, stderr)]`` in process order."""
+    src = str(Path(diffsph.__file__).resolve().parents[1])
+    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
     env.update(PYTHONPATH=os.pathsep.join([src, env.get("PYTHONPATH", "")]), JAX_PLATFORMS="cpu")
-    out = tmp_path / "g.h5"
-    launch = ["--coordinator", f"127.0.0.1:{_free_port()}", "--num-processes", "2", "--connect-timeout", "120"]
-    argv = [sys.executable, "-m", "diffsph", "grid", str(one["config"]), *AXES, "--out", str(out), "--json", *launch]
-    procs = [subprocess.Popen(argv + ["--process-id", str(i)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                              text=True, env=env, cwd=tmp_path) for i in (0, 1)]
+    procs = [subprocess.Popen(argv_of(i), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+                              cwd=cwd) for i in (0, 1)]
     try:
-        res = [p.communicate(timeout=240) for p in procs]
+        res = [p.communicate(timeout=timeout) for p in procs]
     finally:
         for p in procs:
             if p.poll() is None:
                 p.kill()
-    (o0, e0), (o1, e1) = res
-    assert [p.returncode for p in procs] == [0, 0], (e0, e1)
+    return [(p.returncode, o, e) for p, (o, e) in zip(procs, res)]
+
+
+def test_two_processes_over_loopback_give_the_one_process_grid(one, tmp_path):
+    s1 = one["summary"]
+    assert s1["n_processes"] == 1 and s1["batches"] == dict(total=N_BATCHES, evaluated=N_BATCHES, resumed=0)
+    out = tmp_path / "g.h5"
+    launch = ["--coordinator", f"127.0.0.1:{_free_port()}", "--num-processes", "2", "--connect-timeout", "120"]
+    argv = [sys.executable, "-m", "diffsph", "grid", str(one["config"]), *AXES, "--out", str(out), "--json", *launch]
+    (r0, o0, e0), (r1, o1, e1) = _two_processes(lambda i: argv + ["--process-id", str(i)], 240, cwd=tmp_path)
+    assert [r0, r1] == [0, 0], (e0, e1)
     assert o1 == "" and e1 == "", (o1, e1)  # process 1 computes and prints nothing
     s2 = json.loads(o0)  # process 0's stdout is the JSON alone (gloo's connection line kept out of it)
     assert s2["n_processes"] == 2 and s2["n_devices"] == 2 and s2["batch_size"] == 8
@@ -189,20 +195,10 @@ print(json.dumps(dict(got=[g.decode() for g in got], shared=[s.tolist() for s in
 
 
 def test_two_processes_gather_and_share_exact_values_and_refuse_a_differing_token():
-    src = str(Path(diffsph.__file__).resolve().parents[1])
-    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
-    env.update(PYTHONPATH=os.pathsep.join([src, env.get("PYTHONPATH", "")]), JAX_PLATFORMS="cpu")
     port = str(_free_port())
-    procs = [subprocess.Popen([sys.executable, "-c", _COLLECTIVES, str(i), port], stdout=subprocess.PIPE,
-                              stderr=subprocess.PIPE, text=True, env=env) for i in (0, 1)]
-    try:
-        res = [p.communicate(timeout=120) for p in procs]
-    finally:
-        for p in procs:
-            if p.poll() is None:
-                p.kill()
-    assert [p.returncode for p in procs] == [0, 0], [e for _, e in res]
-    r = [json.loads(o.strip().splitlines()[-1]) for o, _ in res]
+    res = _two_processes(lambda i: [sys.executable, "-c", _COLLECTIVES, str(i), port], 120)
+    assert [rc for rc, _, _ in res] == [0, 0], [e for _, _, e in res]
+    r = [json.loads(o.strip().splitlines()[-1]) for _, o, _ in res]
     for k, q in enumerate(r):
         assert q["got"] == ["", "process one: \u00e9"]  # every payload, in process order, lengths kept
         assert q["shared"] == [[0.0, 1.0, 2.0], [7]]  # process 0's values everywhere
