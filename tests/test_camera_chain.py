@@ -8,15 +8,13 @@ the cheap version of benchmarks/camera_chain.py (render -> curve -> coupled fit 
 """
 from __future__ import annotations
 
-import contextlib
-import io
 import json
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from diffsph import cli
+from inprocess import invoke
 from diffsph.fit.data import load_curve, write_curve_csv
 
 pytestmark = pytest.mark.extra  # needs the optional extra diffsph[camera]; .ci/run's second environment
@@ -24,13 +22,6 @@ pytest.importorskip("tifffile", reason="the camera extra is not installed (pip i
 
 FITTING = Path(__file__).resolve().parents[1] / "fitting"
 REC = FITTING / "data" / "exp6_camera"
-
-
-def invoke(*argv):
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        rc = cli.main([str(a) for a in argv])
-    return rc, out.getvalue(), err.getvalue()
 
 
 @pytest.fixture(scope="module")

@@ -2,15 +2,13 @@
 and its one-line errors. Needs the optional extra ``camera`` (pip install ".[test,camera]")."""
 from __future__ import annotations
 
-import contextlib
-import io
 import json
 import os
 
 import numpy as np
 import pytest
 
-from diffsph import cli
+from inprocess import invoke
 from diffsph.fit.data import load_curve
 
 pytestmark = pytest.mark.extra  # needs the optional extra diffsph[camera]; .ci/run's second environment
@@ -19,13 +17,6 @@ iio = pytest.importorskip("imageio.v3", reason="the camera extra is not installe
 
 N, H, W, N_BG = 24, 20, 30, 8
 FPS = 1000.0
-
-
-def invoke(*argv):
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        rc = cli.main([str(a) for a in argv])
-    return rc, out.getvalue(), err.getvalue()
 
 
 def frames(peak=2000.0, base=100.0):

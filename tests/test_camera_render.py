@@ -3,15 +3,13 @@ rise of the burn): the extracted curve is the run's own intensity curve (exactly
 within sigma for a noisy one). Needs the optional extra ``camera``."""
 from __future__ import annotations
 
-import contextlib
-import io
 import json
 import os
 
 import numpy as np
 import pytest
 
-from diffsph import cli
+from inprocess import invoke
 from diffsph.fit.data import load_curve
 
 pytestmark = pytest.mark.extra  # needs the optional extra diffsph[camera]; .ci/run's second environment
@@ -21,13 +19,6 @@ tifffile = pytest.importorskip("tifffile", reason="the camera extra is not insta
 RUN = ["numerics.dx=8e-3", 'burn.model="oh"', 'burn.preset=""', 'burn.ignition="smooth"', "burn.width=5.0",
        "burn.K=220000.0", "burn.c2=1.1e-05", "burn.Ea2=30850.0", "burn.T_ign=730.0", "burn.Ea1=128000000.0",
        "burn.Z_hyb=3500.0", "run.t_end=8.0e-3", "run.n_snapshots=800", "run.records_per_snapshot=10"]
-
-
-def invoke(*argv):
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        rc = cli.main([str(a) for a in argv])
-    return rc, out.getvalue(), err.getvalue()
 
 
 @pytest.fixture(scope="module")

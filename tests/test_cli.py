@@ -2,7 +2,6 @@
 exit codes, one-line error messages, and that a failed command leaves no output file behind."""
 from __future__ import annotations
 
-import contextlib
 import io
 import json
 import tomllib
@@ -14,16 +13,10 @@ import pytest
 from diffsph import cli
 from diffsph.cli import run as cli_run
 from diffsph.scenes import load as config
+from inprocess import invoke
 
 SMALL = ["--set", "numerics.particles=100", "--set", "run.t_end=0.05",
          "--set", 'sensors.names=["A", "B"]', "--set", "sensors.positions=[0.3, 0.7]"]
-
-
-def invoke(*argv):
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        rc = cli.main([str(a) for a in argv])
-    return rc, out.getvalue(), err.getvalue()
 
 
 def assert_one_line_error(rc, out, err, code=2):

@@ -22,17 +22,11 @@ import pytest
 from diffsph import cli
 from diffsph.cli import run as cli_run
 from diffsph.fit import config as fitconfig
+from inprocess import invoke
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = ["--set", "numerics.particles=60", "--set", "run.t_end=0.02", "--set", "run.n_snapshots=2",
         "--set", "run.records_per_snapshot=3"]
-
-
-def invoke(*argv):
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        rc = cli.main([str(a) for a in argv])
-    return rc, out.getvalue(), err.getvalue()
 
 
 def one_error(rc, err, code=2):
