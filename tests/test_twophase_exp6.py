@@ -117,7 +117,9 @@ def test_summary_carries_the_ignition_estimate_of_section_4_2():
     assert 2.2e-3 < steps[3] < 2.7e-3  # its reflection reaches the wall region (dv peak just before)
     assert 750.0 < e["T_ign_from_steps_K"] < 900.0  # measured 820 K (paper: 718 K)
     obs = estimate(rec, cfg, observed_time_s=1.4e-3)["from_observation"]
-    assert 690.0 < obs["T_ign_K"] < 750.0  # max_Td 1.4 ms after the reflection: 721 K
+    # max_Td 1.4 ms after the reflection: 689.9 K with the issue-15 physics (721 K before it; the band keeps its
+    # +-30 K about the measured value)
+    assert 660.0 < obs["T_ign_K"] < 720.0
 
 
 @pytest.mark.slow
