@@ -227,6 +227,7 @@ def test_late_estimate_uses_the_rate_after_the_first_interval(capsys):
     assert capsys.readouterr().err == ""
 
 
+@pytest.mark.slow  # thorough tier: benchmarks/thorough_tests.py (the README's command leaves it out for time)
 def test_run_file_is_labelled_data_for_xarray(tmp_path):
     xr = pytest.importorskip("xarray")
     pytest.importorskip("h5netcdf")

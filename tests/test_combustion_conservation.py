@@ -115,6 +115,7 @@ def test_heat_release_energy_gain_and_summary():
     assert np.all(np.isfinite(res.snapshots["dust_T"])) and np.all(res.snapshots["dust_T"] > 0)
 
 
+@pytest.mark.slow  # thorough tier: benchmarks/thorough_tests.py (the README's command leaves it out for time)
 def test_eqs_5_and_7_as_printed_report_their_energy_error():
     """burn.mass_exchange = "printed" adds the particle-side terms of eqs. (5) and (7), which nothing balances
     on the gas side: the run's energy is not conserved, and the summary says by how much; the default merge

@@ -214,6 +214,7 @@ def test_burn_scene_builds_preset_params():
     assert isinstance(bs, BurnSettings) and bs.model == "diff_oh" and bs.smooth and bs.width == 5.0 and bs.latch
 
 
+@pytest.mark.slow  # thorough tier: benchmarks/thorough_tests.py (the README's command leaves it out for time)
 def test_parcel_records_sum_to_the_cloud_intensity_and_follow_parcel_identity():
     """``run.parcel_records``: the per-parcel burn rates k_j m_j sum to the ``burn_rate`` record at every
     record time (one observable), and ``parcel_x`` is ordered by identity (the cloud is re-sorted along x)."""

@@ -346,6 +346,7 @@ def test_fit_converges_by_a_statistical_test_and_reports_the_number(fit_run):
     assert r["stages"]["frozen"]["convergence"]["reason"] == c["reason"]
 
 
+@pytest.mark.slow  # thorough tier: benchmarks/thorough_tests.py (the README's command leaves it out for time)
 def test_fit_cut_off_by_max_iter_reports_converged_false(fit_run):
     """A fit stopped by its iteration budget is a failure: converged false, in the JSON and printed."""
     rc, o, e = invoke("fit", fit_run["config"], "--json", "--set", "optimizer.max_iter=1")
@@ -504,6 +505,7 @@ def test_curve_from_hdf5_group_relative_to_config(tmp_path):
     assert prob.sigma_known and prob.n_linear == 2
 
 
+@pytest.mark.slow  # thorough tier: benchmarks/thorough_tests.py (the README's command leaves it out for time)
 def test_fit_reports_profile_likelihood_intervals_when_asked(tmp_path):
     """[uncertainty] profile = true: each parameter gets a profile interval that brackets the
     optimum, whose rise of the loss at its ends is the 1-sigma Delta (0.5 with sigma given)."""

@@ -138,6 +138,7 @@ def test_jacobian_kinds_agree_with_block_structure(tmp_path):
     assert np.max(np.abs(J_fd - J_fwd) / scale) < 1e-4
 
 
+@pytest.mark.slow  # thorough tier: benchmarks/thorough_tests.py (the README's command leaves it out for time)
 def test_frozen_twin_recovery_within_two_stderr(prob, tmp_path):
     """Data made by the frozen model itself at known parameters (6 % noise, baseline, exposure): the fit
     from Table 3 test 3 recovers them within two reported standard errors."""

@@ -51,6 +51,7 @@ def test_float32_runs_finite(scheme):
     assert np.max(np.abs(r32.snapshots["rho"][-1] - r64.snapshots["rho"][-1])) < 0.01
 
 
+@pytest.mark.slow  # thorough tier: benchmarks/thorough_tests.py (the README's command leaves it out for time)
 def test_float32_exp6_shock_mach_p2_p5_T5():
     # 7.5 ms rather than 6 ms: T5's window at S7 ends ~6.9 ms (S8 arrival 5.50 ms + 0.75 ms + 0.6 ms)
     res = api.run(config.load_scene("exp6", [F32, "run.t_end=7.5e-3"]), check=False)

@@ -43,6 +43,7 @@ SOD_SCHEMES = {
 }
 
 
+@pytest.mark.slow  # thorough tier: benchmarks/thorough_tests.py (the README's command leaves it out for time)
 @pytest.mark.parametrize("scheme", list(SOD_SCHEMES))
 def test_sod_density_l1_converges(scheme):
     ns = (225, 450, 900)

@@ -20,7 +20,12 @@ from cases import CASES, compare, run_case  # noqa: E402
 GOLDEN = json.loads((Path(__file__).parent / "golden" / "golden.json").read_text())
 
 
-@pytest.mark.parametrize("name", sorted(CASES))
+#: the fit and the two reactive/cloud runs are the long cases: the thorough tier (benchmarks/thorough_tests.py)
+THOROUGH = {"fit_exp6_frozen", "exp6_burn", "exp6_inert"}
+
+
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in THOROUGH else n
+                                  for n in sorted(CASES)])
 def test_golden_outputs_are_unchanged_to_1e_12(name):
     now = run_case(name)
     diffs = compare(GOLDEN["cases"][name], now, rtol=1e-12)

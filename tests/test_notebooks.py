@@ -39,6 +39,7 @@ def test_notebook_is_committed_with_its_outputs(name):
     assert len(params) == 1 and "DIFFSPH_NOTEBOOK_FAST" in params[0].source
 
 
+@pytest.mark.slow  # thorough tier: benchmarks/thorough_tests.py (the README's command leaves it out for time)
 @pytest.mark.parametrize("name", NOTEBOOKS)
 def test_notebook_runs(name, tmp_path, fit_cache):
     nb = nbformat.read(ROOT / "notebooks" / name, as_version=4)

@@ -86,6 +86,7 @@ def test_constant_law_is_c_d_times_T():
     assert float(laws.add_heat(jnp.asarray(300.0), 9000.0)) == 310.0
 
 
+@pytest.mark.slow  # thorough tier: benchmarks/thorough_tests.py (the README's command leaves it out for time)
 def test_gradient_through_a_run_that_melts_the_particles_matches_finite_differences():
     """d(final mean T_d)/d(initial T_d) through a whole run (integrator.simulate, forward and reverse mode)
     in which 5 um parcels at 925 K heat in 1100 K gas into the melting plateau, where they end half molten:

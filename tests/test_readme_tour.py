@@ -30,6 +30,7 @@ def test_readme_tour_lines_are_diffsph_commands():
     assert any(ln.startswith("diffsph run ") for ln in lines) and any("--format" in ln for ln in lines)
 
 
+@pytest.mark.slow  # thorough tier: benchmarks/thorough_tests.py (the README's command leaves it out for time)
 @pytest.mark.skipif(shutil.which("git") is None, reason="needs git")
 def test_readme_tour_runs_on_a_fresh_clone_and_announces_long_runs(tmp_path):
     clone = tmp_path / "clone"

@@ -42,6 +42,7 @@ def _hand_ideal_collision(a_c, theta_d=1e-3, spacing=1e-3, eta=1.2):
     return abs(-2.0 * a_c**2 * m_over_rho * sum(dw(-k * spacing) for k in (1, 2, 3)))
 
 
+@pytest.mark.slow  # thorough tier: benchmarks/thorough_tests.py (the README's command leaves it out for time)
 @pytest.mark.parametrize("a_c", [30.0, 150.0])
 def test_reported_collision_to_drag_ratio_matches_the_hand_calculation(a_c):
     r = run(_box("coupling.collision=true", 'coupling.collision_law="ideal"', f"coupling.collision_a={a_c}"))
@@ -60,7 +61,7 @@ def test_without_the_collision_term_only_the_drag_is_reported():
     assert s["max_collision_acceleration_m_s2"] is None and s["collision_to_drag_acceleration"] is None
 
 
-@pytest.mark.parametrize("law", ["ideal", "slip"])  # harris_crighton: tests/test_twophase_conservation.py
+@pytest.mark.parametrize("law", ["ideal", pytest.param("slip", marks=pytest.mark.slow)])  # slip: thorough tier  # harris_crighton: tests/test_twophase_conservation.py
 def test_every_collision_law_conserves_energy_in_a_closed_tube(law):
     r = run(load_scene("closed_cloud", [f'coupling.collision_law="{law}"', "coupling.collision_a=30.0",
                                         "run.t_end=1e-3"]))

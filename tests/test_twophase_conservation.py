@@ -14,7 +14,11 @@ from diffsph.scenes import build
 # 0.005, mass loading 11) 0.15 m from the end wall, every coupling term on (see its TOML)
 
 
-@pytest.mark.parametrize("heating,thermo", [("gas", "aluminium"), ("split", "aluminium"), ("gas", "constant")])
+_THOROUGH = pytest.mark.slow  # thorough tier: benchmarks/thorough_tests.py
+
+
+@pytest.mark.parametrize("heating,thermo", [pytest.param("gas", "aluminium", marks=_THOROUGH),
+                                            pytest.param("split", "aluminium", marks=_THOROUGH), ("gas", "constant")])
 def test_closed_tube_with_every_coupling_term_conserves_mass_and_energy(heating, thermo):
     r = run(load_scene("closed_cloud", [f'coupling.drag_heating="{heating}"', f'cloud.thermo="{thermo}"']))
     rec = r.records
@@ -27,6 +31,7 @@ def test_closed_tube_with_every_coupling_term_conserves_mass_and_energy(heating,
     assert float(np.max(rec["max_dT"])) > 20.0
 
 
+@pytest.mark.slow  # thorough tier: benchmarks/thorough_tests.py (the README's command leaves it out for time)
 def test_closed_tube_conserves_energy_while_the_particles_freeze():
     """Liquid aluminium parcels (950 K) in a cooler gas pass through the melting plateau, giving up the latent
     heat of fusion: total energy (gas u + v^2/2, particles e(T_d) + v^2/2) stays exact."""

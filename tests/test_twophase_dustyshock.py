@@ -18,6 +18,7 @@ def _shock(dx):
     return RUNS[dx]
 
 
+@pytest.mark.slow  # thorough tier: benchmarks/thorough_tests.py (the README's command leaves it out for time)
 def test_dustyshock_velocity_profile_l1_falls_with_resolution():
     coarse, fine = _shock(0.4), _shock(0.2)
     for s in (coarse, fine):

@@ -20,7 +20,7 @@ def _run(scene, N):
     return RUNS[key]
 
 
-@pytest.mark.parametrize("scene", ["dustywave", "dustywave_strong"])
+@pytest.mark.parametrize("scene", ["dustywave", pytest.param("dustywave_strong", marks=pytest.mark.slow)])
 def test_dustywave_amplitude_and_phase_of_gas_and_dust_velocity_match_exact(scene):
     s = _run(scene, 64)
     e = s["dustywave"]
@@ -32,6 +32,7 @@ def test_dustywave_amplitude_and_phase_of_gas_and_dust_velocity_match_exact(scen
         assert e[f"{phase}_velocity_l1"] < 0.015, e
 
 
+@pytest.mark.slow  # thorough tier: benchmarks/thorough_tests.py (the README's command leaves it out for time)
 @pytest.mark.parametrize("scene", ["dustywave", "dustywave_strong"])
 def test_dustywave_velocity_errors_fall_with_resolution(scene):
     coarse, fine = _run(scene, 32)["dustywave"], _run(scene, 64)["dustywave"]

@@ -73,6 +73,7 @@ def _check_drag_only(dx):
     return chd
 
 
+@pytest.mark.slow  # thorough tier: benchmarks/thorough_tests.py (the README's command leaves it out for time)
 def test_cloud_changes_sensors_outside_it_by_under_1pct_and_lowers_S8():
     _check_cloud_sensors(8e-3)
 

@@ -159,6 +159,7 @@ def test_ignition_verb_rejects_a_scene_without_cloud(capsys):
     assert "no particle cloud" in capsys.readouterr().err
 
 
+@pytest.mark.slow  # thorough tier: benchmarks/thorough_tests.py (the README's command leaves it out for time)
 def test_cost_of_the_particle_phase_runs_the_gas_alone_at_equal_resolution():
     cfg = load_scene("dustywave", ["numerics.particles=32", "run.t_end=0.5"])
     c = coupling.cost_of_particle_phase(cfg)
