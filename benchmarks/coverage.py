@@ -103,7 +103,7 @@ def main(argv=None):
     from diffsph.fit.history import reflection_time
     from diffsph.fit.problem import Problem
     from diffsph.fit.profile import profile_intervals
-    from diffsph.fit.uncertainty import coverage_fractions, inflation_factor, measured_inflation
+    from diffsph.fit.uncertainty import coverage_fractions, inflation_factor, measured_inflation, widen_interval
 
     name, cfg_name = CASES[a.model]
     scene, model, truth, _ = MS.TRUTH[name]
@@ -198,11 +198,7 @@ def main(argv=None):
             v, se, tv = rep["params"][n], rep["stderr"][n], float(truth[n])
             iv = row["intervals"][n]
             lo1, up1 = iv["lower"], iv["upper"]
-            if iv["kind"] == "gauss-newton":
-                lo2, up2 = v - 2 * se, v + 2 * se
-            else:
-                lo2 = None if lo1 is None else v - 2 * (v - lo1)
-                up2 = None if up1 is None else v + 2 * (up1 - v)
+            lo2, up2 = widen_interval(v, lo1, up1, 2.0)  # each side doubled (GN: v +- 2 se)
 
             def within(lo, up):
                 return bool((lo is None or lo <= tv) and (up is None or tv <= up))

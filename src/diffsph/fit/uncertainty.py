@@ -367,22 +367,14 @@ def coverage_fractions(rows, names, truth, factor: float = 1.0) -> dict:
     the report's 1-sigma intervals, Gauss-Newton or profile-likelihood, ``converged``); only converged records
     count. ``truth``: the true value of each name."""
     use = [r for r in rows if r.get("converged")]
-    out = {}
-    for n in names:
-        tv = float(truth[n])
-        one = two = 0
-        for r in use:
-            v, iv = r["params"][n], r["intervals"][n]
-            for mult, _ in ((1.0, "one"), (2.0, "two")):
-                lo, up = widen_interval(v, iv["lower"], iv["upper"], mult * factor)
-                inside = (lo is None or lo <= tv) and (up is None or tv <= up)
-                if mult == 1.0:
-                    one += inside
-                else:
-                    two += inside
-        m = max(len(use), 1)
-        out[n] = (one / m, two / m)
-    return out
+    m = max(len(use), 1)
+
+    def inside(r, n, tv, k):
+        lo, up = widen_interval(r["params"][n], r["intervals"][n]["lower"], r["intervals"][n]["upper"], k)
+        return (lo is None or lo <= tv) and (up is None or tv <= up)
+
+    return {n: (sum(inside(r, n, float(truth[n]), factor) for r in use) / m,
+                sum(inside(r, n, float(truth[n]), 2.0 * factor) for r in use) / m) for n in names}
 
 
 def inflation_factor(rows, names, truth, step: float = 0.05, k_max: float = 3.0) -> Optional[float]:
