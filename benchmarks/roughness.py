@@ -60,6 +60,8 @@ VARIANTS = {
     "index_order": ['fit.overrides=["numerics.dx=8e-3","numerics.cloud_order=index"]'],
     # the cloud's density at a parcel from the gas-side volume fraction (the gas's resolution)
     "gas_density": ['fit.overrides=["numerics.dx=8e-3","numerics.cloud_density=gas"]'],
+    # the first-order gas with the gas-side cloud density (no limiter at all)
+    "gas_first_order": ['fit.overrides=["numerics.dx=8e-3","numerics.cloud_density=gas","numerics.second_order=false"]'],
 }
 
 

@@ -33,7 +33,10 @@ CASES = {
                    "--json", "--no-progress", "--out", "{tmp}/burn.h5"], "json+curve"),
     # uncertainty.inflate = "none": the intervals as computed, as when the golden file was recorded (the measured
     # widening of issue 14 came later and is a reporting change, tested in tests/test_fit_inflation.py)
+    # and the model as it was recorded: the cloud's own density, no model-error term (both came with the
+    # roughness and resolution work of issue 14, tests/test_fit_model_error.py)
     "fit_exp6_frozen": (["fit", "fitting/exp6.toml", "--set", 'fit.mode="frozen"', "--set", 'uncertainty.inflate="none"',
+                         "--set", 'fit.overrides=["numerics.dx=8e-3"]', "--set", 'model_error.method="none"',
                          "--json", "--no-progress", "--no-cache"], "json"),
 }
 

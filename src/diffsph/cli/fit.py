@@ -47,6 +47,7 @@ from ..fit import driver, grid, processes
 from ..fit.config import load_fit_config
 from ..fit.fitfile import read_fit_file
 from ..fit.processes import DEFAULT_TIMEOUT_S, Launch, parse_launch
+from ..fit.model_error import describe as describe_model_error
 from ..fit.problem import Problem
 from ..plots.landscape import plot_landscape
 from ..plots.run import FORMATS
@@ -92,6 +93,8 @@ def _human(rep) -> list:
     lines.append(_convergence_line(rep))
     if rep.get("reduced_chi2") is not None:
         known = "sigma from the data" if rep.get("sigma_known") else "no sigma in the data: residual scatter"
+        if rep.get("model_error"):
+            known += " and the model's resolution error"
         lines.append(f"  reduced chi^2 {rep['reduced_chi2']:.4g} with {rep.get('dof', '?')} degrees of freedom ({known})")
     for n, v in rep["params"].items():
         e = rep["stderr"].get(n)
@@ -117,6 +120,8 @@ def _human(rep) -> list:
     if corr is not None and len(names) > 1:
         lines.append("  correlation: " + "; ".join(f"{names[i]}/{names[j]} {corr[i][j]:+.3f}"
                                                     for i in range(len(names)) for j in range(i + 1, len(names))))
+    if rep.get("model_error"):
+        lines.append(f"  {describe_model_error(rep['model_error'])}")
     for i in rep.get("issues", []):
         lines.append(f"  ! {i['kind']}: {i['message']}")
     if rep.get("final_stage") == "frozen" and rep.get("status") == "ok":

@@ -62,6 +62,12 @@ Layout (every key but the experiments' ``name``/``scene``/``curve`` has a defaul
     points = 7                   # per free parameter, cell centres of its bounds (or axes = ["K=1e5:1e6:9:log", ...])
     starts = 1                   # run the first stage from this many of the grid's lowest basins, keep the best
 
+    [model_error]                # the model's resolution error as noise (diffsph.fit.model_error)
+    method = "none"              # none | resolution: before the final stage, sigma_m = k |I(dx) - I(dx_c)|
+    dx = 0.0                     # dx_c [m] (0: half the fit's dx)
+    order = 1.0                  # convergence order p of the curve in dx (k from Richardson: dx^p / |dx_c^p - dx^p|)
+    spread = 1                   # running maximum over +-spread samples
+
     [uncertainty]
     kind = "fisher"              # fisher | sandwich
     profile = "auto"             # profile-likelihood intervals where Gauss-Newton's would be off by > 1.5x
@@ -217,6 +223,16 @@ FIT_SCHEMA: dict[str, dict[str, Key]] = {
         "basin_dchi2": Key("float", 10.0, "flag another basin whose grid loss is within this chi^2 (units of "
                            "s^2) of the best grid point", _pos),
     },
+    # the model's own resolution error as a noise term (diffsph.fit.model_error)
+    "model_error": {
+        "method": Key("str", "none", "none | resolution (before the final stage: the coupled curve at the fit's "
+                      "dx and at model_error.dx, their Richardson estimate of the fit dx's error added to sigma "
+                      "in quadrature)", choices=("none", "resolution")),
+        "dx": Key("float", 0.0, "the comparison resolution [m] (0: half the fit's dx)", _nonneg),
+        "order": Key("float", 1.0, "the observed convergence order p of the curve in dx", _pos),
+        "spread": Key("int", 1, "running maximum of the estimated error over +-spread samples (timing shifts)",
+                      _nonneg),
+    },
     "uncertainty": {
         "kind": Key("str", "fisher", "covariance estimate", choices=("fisher", "sandwich")),
         "profile": Key("str", "auto", "profile-likelihood intervals (diffsph.fit.profile; ~10-20 inner fits per "
@@ -311,6 +327,8 @@ class FitConfig:
     experiments: list  # ExperimentSpec
     start: dict = dataclasses.field(default_factory=lambda: {k: copy.deepcopy(v.default)
                                                              for k, v in FIT_SCHEMA["start"].items()})
+    model_error: dict = dataclasses.field(default_factory=lambda: {k: copy.deepcopy(v.default)
+                                                                   for k, v in FIT_SCHEMA["model_error"].items()})
 
     @property
     def mode(self) -> str:
@@ -411,6 +429,7 @@ def parse_fit_config(text: str, where: str = "<fit config>", base_dir=None, over
         unc_raw = dict(unc_raw, profile="always" if unc_raw["profile"] else "never")
     unc = _table(unc_raw, "uncertainty", FIT_SCHEMA["uncertainty"], where, src)
     start = _table(raw.get("start", {}), "start", FIT_SCHEMA["start"], where, src)
+    merr = _table(raw.get("model_error", {}), "model_error", FIT_SCHEMA["model_error"], where, src)
     burn = _burn_section(raw.get("burn", {}), where, src)
     span = fit["window"][1] - fit["window"][0]
     for key, limit, what in (("exposure", span, "the fit window"), ("history_dt", 0.1 * span, "a tenth of the fit window")):
@@ -505,7 +524,7 @@ def parse_fit_config(text: str, where: str = "<fit config>", base_dir=None, over
         start_axes(ParamSpace([ParamSpec(p.name, p.init, p.lo, p.hi, p.scale, p.shared) for p in params],
                               n_experiments=n_exp), start)
     return FitConfig(path=where, text=text, fit=fit, burn=burn, params=params, optimizer=opt, polish=pol,
-                     uncertainty=unc, experiments=experiments, start=start)
+                     uncertainty=unc, experiments=experiments, start=start, model_error=merr)
 
 
 def _burn_section(raw, where, src=None) -> dict:

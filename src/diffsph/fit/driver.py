@@ -38,6 +38,8 @@ import numpy as np
 
 from ..base.errors import ConfigError
 from .fitfile import fingerprint, read_fit_file, write_fit_file
+from .model_error import describe as describe_model_error
+from .model_error import resolution_error
 from .optimize import minimize
 from .optimize.stopping import StatTest
 from .problem import Problem
@@ -47,6 +49,7 @@ from ..host.cost import estimate_steps
 from .progress import ProgressBar
 from .report import add_inflation, add_profile, add_screen, basin_issues, compare_modes, fit_report
 from .start import grid_start
+from .transforms import from_unconstrained
 from .uncertainty import fit_uncertainty
 
 __all__ = ["Problem", "FitOutcome", "run_fit", "prepare_problem", "coupled_estimate", "EXIT"]
@@ -208,6 +211,7 @@ def run_fit(fc, *, out=None, resume=None, progress: bool = False, callback=None,
     z = space.z0()
     status = "ok"
     res = None
+    model_error = None
     starts, start_rep = [z], None
     if fc.start["method"] == "grid" and not (saved or {}).get("stages"):
         g = grid_start(prob, fc.start, fc.start["mode"] or stages[0], log=log)
@@ -234,6 +238,13 @@ def run_fit(fc, *, out=None, resume=None, progress: bool = False, callback=None,
             else:
                 resume_dict = dict(prev["checkpoint"])
                 log(f"stage {stage}: resuming at iteration {resume_dict['iterations']}")
+        if i == len(stages) - 1 and fc.model_error["method"] != "none":
+            # the model's resolution error as noise, at the point the final stage starts from
+            z_m = starts[0] if i == 0 else z
+            theta_m = np.asarray(from_unconstrained(space, jnp.asarray(z_m)))
+            values = np.stack([np.asarray(space.select(theta_m, k)) for k in range(len(prob.experiments))])
+            model_error = resolution_error(prob, values, fc.model_error, mode=stage, log=log)
+            log(describe_model_error(model_error))
         r_fn = prob.residual_fn(stage)
         data = prob.data(stage)
         if stage == "coupled":
@@ -309,10 +320,14 @@ def run_fit(fc, *, out=None, resume=None, progress: bool = False, callback=None,
             if which is None or which:
                 prof = profile_intervals(prob.residual_fn(final_stage), res.z, float(res.loss), unc.cov_z, space=space,
                                          args=prob.data(final_stage), delta=0.5 * float(unc.s2), which=which,
-                                         jac="fd" if final_stage == "coupled" else "fwd")
+                                         jac="fd" if final_stage == "coupled" else "fwd",
+                                         stat=StatTest(sigma_known=prob.sigma_known, n_linear=prob.n_linear))
         except KeyboardInterrupt:
             prof = None
     report = fit_report(fc, prob, res, final_stage, unc, stage_reports, status, wall_fit)
+    if model_error is not None:
+        # chi^2, errors and intervals above are with this term in sigma (diffsph.fit.model_error)
+        report["model_error"] = model_error
     if start_rep is not None:
         report["start"] = start_rep
         report.setdefault("issues", []).extend(basin_issues(start_rep, report, fc.start["basin_dchi2"]))

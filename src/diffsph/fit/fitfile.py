@@ -93,6 +93,9 @@ def write_fit_file(path, *, fc, prob, status, stage_reports, stage_results, runn
             _ds(g, "intensity", e.curve.y, "1", "measured intensity (camera units)")
             if e.curve.sigma is not None:
                 _ds(g, "sigma", e.curve.sigma, "1", "standard deviation of the measured intensity")
+            if getattr(prob, "model_sigma", None) is not None:
+                _ds(g, "sigma_model", prob.model_sigma[k], "1",
+                    "the model's resolution error added to sigma in quadrature (diffsph.fit.model_error)")
             if e.history is not None:
                 g.attrs["t_reflection_s"] = float(e.history.t_reflection)
                 g.attrs["t_start_s"] = float(e.t0)

@@ -64,6 +64,7 @@ class Problem:
         self.ynorm = [1.0 if self.sigma_known else float(np.max(np.abs(e.curve.y))) or 1.0
                       for e in self.experiments]
         self._res = {}
+        self.model_sigma = None  # per experiment, the model-error term added to sigma (diffsph.fit.model_error)
         self.prepared = False
 
     def prepare(self, progress=None) -> "Problem":
@@ -81,10 +82,30 @@ class Problem:
     def data(self, mode: str):
         return tuple(e.data(mode) for e in self.experiments)
 
+    def set_model_sigma(self, sigmas):
+        """Add a model-error term to every curve's sigma in quadrature (one (n,) array per experiment, data
+        units), or remove it (``None``); the residual functions are rebuilt (their caches cleared)."""
+        if sigmas is not None:
+            if not self.sigma_known:
+                raise ValueError("a model-error term needs curves with sigma")
+            sigmas = [np.asarray(s, float) for s in sigmas]
+            for e, s in zip(self.experiments, sigmas):
+                if s.shape != np.shape(e.curve.sigma):
+                    raise ValueError(f"experiment {e.name}: model sigma of shape {s.shape}, curve {np.shape(e.curve.sigma)}")
+        self.model_sigma = sigmas
+        self._res = {}
+
+    def sigma(self, k: int):
+        """The sigma experiment k is weighted with: the curve's, with the model-error term if one is set."""
+        s = self.experiments[k].curve.sigma
+        if s is None or self.model_sigma is None:
+            return s
+        return np.sqrt(np.asarray(s, float) ** 2 + self.model_sigma[k] ** 2)
+
     def _targets(self):
         """Per experiment: the measured curve divided by its norm, and its weights (1/sigma or 1)."""
         ys = [jnp.asarray(e.curve.y / n) for e, n in zip(self.experiments, self.ynorm)]
-        return ys, [weights_from_sigma(e.curve.sigma) for e in self.experiments]
+        return ys, [weights_from_sigma(self.sigma(k)) for k in range(len(self.experiments))]
 
     def model_fns(self, mode: str, remat: str = "step"):
         return [e.curve_fn(mode, self.names, remat) for e in self.experiments]

@@ -27,8 +27,9 @@ in the step for a quadratic profile) ``refine`` times. A side that does not reac
 ``None`` (the parameter is not bounded on that side within the search: flag it).
 
 Cost: per parameter and side ``1 + max_expand + refine`` profile points at most, each an inner LM of
-a few iterations over the other p - 1 parameters -- opt-in for coupled fits
-(``[uncertainty] profile = true``; ~5 min for a 2-parameter coupled fit at dx = 8 mm).
+a few iterations over the other p - 1 parameters (stopped by the statistical test when ``stat`` is
+given, as :func:`diffsph.fit.driver.run_fit` does). A coupled profile of one parameter at dx = 8 mm is
+tens of coupled runs: minutes to tens of minutes on 2 cores (``[uncertainty] profile``).
 """
 from __future__ import annotations
 
@@ -101,7 +102,7 @@ def _insert(z_rest, i, zi):
 def profile_intervals(residual_fn: Callable, z_opt, loss_opt: float, cov_z, *, space: ParamSpace,
                       args=None, delta: float = 0.5, which=None, jac: str = "fd",
                       inner_iter: int = 8, max_expand: int = 6, refine: int = 3,
-                      progress: Optional[Callable] = None) -> dict:
+                      stat=None, progress: Optional[Callable] = None) -> dict:
     """Profile-likelihood interval of each parameter (see the module docstring).
 
     Parameters
@@ -112,6 +113,10 @@ def profile_intervals(residual_fn: Callable, z_opt, loss_opt: float, cov_z, *, s
     delta : ``L_p - L_min`` that defines the interval (0.5 s^2 for one sigma).
     which : indices of the parameters to profile (default all).
     jac : inner-LM Jacobian, ``"fd"`` (vmapped central differences, for coupled runs) or ``"fwd"``.
+    stat : None (inner LM stops on ``tol``) or a :class:`~diffsph.fit.optimize.stopping.StatTest`: the
+        inner fits stop when a further step could not change chi^2 by ``stat.chi2_tol`` (or moves less
+        than ``stat.step_tol`` conditional errors) -- the profile needs ``L_p`` to a small fraction of
+        ``delta``, not to round-off, and a coupled inner iteration costs ~3 runs.
 
     Returns ``{name: dict(lower, upper (theta units or None), half_width, points=[(theta_i, dL)],
     evals, min_dL, best_theta)}`` -- ``min_dL < 0`` means the inner fits found a lower loss than
@@ -143,7 +148,8 @@ def profile_intervals(residual_fn: Callable, z_opt, loss_opt: float, cov_z, *, s
             rest = [j for j in range(p) if j != i]
             z0 = z_opt[rest] + cov_z[rest, i] / cov_z[i, i] * s if cov_z[i, i] > 0 else z_opt[rest]
             res = minimize("lm", sub, jnp.asarray(z0), max_iter=inner_iter, tol=1e-6, gtol=1e-10,
-                           jac=sub_jac, has_aux=True, args=(args, jnp.asarray(zi, float)))
+                           jac=sub_jac, has_aux=True, args=(args, jnp.asarray(zi, float)),
+                           options=None if stat is None else {"stat": stat})
             evals[0] += int(res.forward_evals)
             return float(res.loss) - loss_opt, np.insert(np.asarray(res.z, float), i, zi)
 

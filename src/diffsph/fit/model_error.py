@@ -1,0 +1,129 @@
+r"""The model's own resolution error as a noise term of the fit (``[model_error] method = "resolution"``).
+
+Why: the coupled intensity curve of exp6 is not converged in dx at the fits' resolution. Its bursts
+(each pressure wave that crosses the cloud raises the slip, the Reynolds number and so the burn rate
+of every burning parcel at once) are as sharp as the gas resolves the wave: with the truth's
+parameters the dx = 8 mm curve is chi^2 ~ 1050 from data made at 4 mm (90 points; the 4-mm model
+itself: 78). A fit that treats the 8-mm curve as exact moves its parameters far beyond their errors to
+chase that difference (docs/fitting.md, "Resolution"). Measuring everything at 4 mm costs ~3x per run.
+
+What: before the final stage, at the current estimate theta (the end point of the stage before it, or
+the start), the model curve of that stage's mode (coupled in the shipped configs) is computed at the fit's dx h and at a comparison resolution h_c
+(``model_error.dx``; default h/2), each with its own closed-form scale and baseline fitted to the data,
+so both are in data units. If the curve converges like I(h) = I_0 + C h^p (``model_error.order`` p),
+Richardson's estimate of the fit resolution's error is
+
+.. math:: e(t) = \frac{h^p}{|h_c^p - h^p|}\,|I_h(t) - I_{h_c}(t)|
+
+(h_c = h/2, p = 1: twice the difference; h_c = 2h: the difference itself). Because the bursts of the two
+resolutions are not at exactly the same samples, e is replaced by its running maximum over
++-``model_error.spread`` samples, and the fit's weights become
+
+.. math:: w(t) = 1 / (\sigma(t)^2 + e(t)^2).
+
+The term is fixed for the stage (a constant of the loss: derivatives are not changed by it), so the
+stage's loss stays smooth; the chi^2, the Gauss-Newton errors and the profiles then include the model's
+resolution error (larger, honest intervals). The report's ``model_error`` says where it was evaluated,
+h, h_c, the factor, and how large e is against sigma.
+
+This is a noise model, not a correction: it does not move the curve, it tells the fit which samples
+the model at this dx cannot be trusted on. Its assumptions (an asymptotic order p, one evaluation point)
+are written in the report; ``method = "none"`` is the previous behaviour.
+"""
+from __future__ import annotations
+
+import dataclasses
+import time
+from typing import Optional
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..base.errors import ConfigError
+
+__all__ = ["richardson_factor", "running_max", "resolution_error"]
+
+
+def richardson_factor(h: float, h_c: float, order: float) -> float:
+    r""":math:`h^p / |h_c^p - h^p|`: the error of the curve at spacing ``h`` [m] per unit difference between
+    the curves at ``h`` and ``h_c`` [m], for a convergence order ``order`` p > 0 (h != h_c)."""
+    if not (h > 0 and h_c > 0 and order > 0):
+        raise ConfigError(f"model_error: the spacings and order must be positive (dx {h:g}, dx_c {h_c:g}, p {order:g})")
+    if abs(h - h_c) <= 1e-12 * h:
+        raise ConfigError(f"model_error.dx = {h_c:g} m is the fit's own dx: nothing to compare with")
+    return h ** order / abs(h_c ** order - h ** order)
+
+
+def running_max(e, spread: int):
+    """``max(e[i - spread : i + spread + 1])`` for every i (ends truncated); ``e`` (n,), returns (n,)."""
+    e = np.asarray(e, float)
+    if spread <= 0:
+        return e.copy()
+    n = e.size
+    out = np.empty(n)
+    for i in range(n):
+        out[i] = np.max(e[max(0, i - spread): i + spread + 1])
+    return out
+
+
+def _fit_dx(prob) -> float:
+    dxs = {float(e.cfg["numerics"]["dx"]) for e in prob.experiments}
+    if len(dxs) != 1 or not min(dxs) > 0:
+        raise ConfigError(f"model_error: the experiments need one fixed numerics.dx (got {sorted(dxs)})")
+    return dxs.pop()
+
+
+def _curves(prob, values, mode):
+    """The model curves (``mode``) in data units at ``values`` (n_exp, len(names)), one array per experiment."""
+    f = prob.theta_loss_fn(mode)
+    _L, curves = jax.jit(f)(jnp.asarray(values), prob.data(mode))
+    return [np.asarray(c) for c in curves]
+
+
+def resolution_error(prob, values, settings: dict, mode: str = "coupled", progress=None, log=None) -> dict:
+    """Estimate the resolution error of ``prob``'s model curves in ``mode`` (the final stage's) at ``values`` (n_exp, len(names)) and
+    set it on ``prob`` (:meth:`~diffsph.fit.problem.Problem.set_model_sigma`). ``settings``: the config's
+    ``[model_error]``. Returns the report entry (plain floats and lists)."""
+    from .problem import Problem  # the comparison problem: the same config at another dx
+
+    if not prob.sigma_known:
+        raise ConfigError("model_error.method = \"resolution\" needs curves with a sigma column (the error is "
+                          "added to sigma in quadrature)")
+    t0 = time.perf_counter()
+    h = _fit_dx(prob)
+    h_c = float(settings["dx"]) or 0.5 * h
+    k = richardson_factor(h, h_c, float(settings["order"]))
+    fc = prob.fc
+    fc_c = dataclasses.replace(fc, fit=dict(fc.fit, overrides=list(fc.fit["overrides"]) + [f"numerics.dx={h_c!r}"]))
+    prob.set_model_sigma(None)
+    fine = Problem(fc_c, curves=[e.curve for e in prob.experiments])
+    if log:
+        log(f"model error: the {mode} curve at dx = {h * 1e3:g} mm and at dx = {h_c * 1e3:g} mm "
+            f"(inert history and one reactive run at the comparison resolution)")
+    fine.prepare(progress=progress)
+    c_fit, c_cmp = _curves(prob, values, mode), _curves(fine, values, mode)
+    sig_m, per = [], []
+    for e, a, b in zip(prob.experiments, c_fit, c_cmp):
+        em = running_max(k * np.abs(a - b), int(settings["spread"]))
+        if not np.all(np.isfinite(em)):
+            raise ConfigError(f"model_error: the curves of experiment {e.name!r} are not finite at the estimate")
+        sig = np.asarray(e.curve.sigma, float)
+        sig_m.append(em)
+        r = em / sig
+        per.append(dict(experiment=e.name, rms_ratio=float(np.sqrt(np.mean(r * r))), max_ratio=float(np.max(r)),
+                        samples_above_sigma=int(np.sum(r > 1.0)), n=int(r.size)))
+    prob.set_model_sigma(sig_m)
+    return dict(method="resolution", mode=mode, dx_m=h, dx_compare_m=h_c, order=float(settings["order"]), factor=k,
+                spread=int(settings["spread"]), at=np.asarray(values, float).tolist(), experiments=per,
+                sigma_model=[s.tolist() for s in sig_m], wall_s=time.perf_counter() - t0)
+
+
+def describe(entry: Optional[dict]) -> Optional[str]:
+    """One summary line for the report's ``model_error`` entry (None: no term)."""
+    if not entry:
+        return None
+    parts = ", ".join(f"{p['experiment']}: rms {p['rms_ratio']:.2f} sigma, max {p['max_ratio']:.1f} sigma, "
+                      f"{p['samples_above_sigma']}/{p['n']} samples above sigma" for p in entry["experiments"])
+    return (f"model error (resolution): |I(dx {entry['dx_m'] * 1e3:g} mm) - I(dx {entry['dx_compare_m'] * 1e3:g} mm)| "
+            f"x {entry['factor']:.3g} (order {entry['order']:g}) added to sigma in quadrature; {parts}")
