@@ -18,7 +18,7 @@ Parts (``--parts``, all by default):
 
 Writes ``benchmarks/results/adaptive_dt.json`` (parts merge into an existing file).
 
-Usage: ``python benchmarks/adaptive_dt.py [--parts riemann,exp6,fit] [--peers] [--repeats 3]``
+Usage: ``python benchmarks/adaptive_dt.py [--parts riemann,exp6,fit] [--peers] [--repeats 3] [--adaptive-cfl C]``
 """
 from __future__ import annotations
 
@@ -170,7 +170,11 @@ def main(argv=None):
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--peers", action="store_true", help="also PyClaw Roe/MC (needs clawpack)")
     ap.add_argument("--out", default=OUT)
+    ap.add_argument("--adaptive-cfl", type=float, default=None,
+                    help="the adaptive rows' cfl (cfl_limit 1.5x it; default 0.5 as in ADAPTIVE)")
     a = ap.parse_args(argv)
+    if a.adaptive_cfl is not None:
+        ADAPTIVE[1:] = [f"numerics.cfl={a.adaptive_cfl!r}", f"numerics.cfl_limit={1.5 * a.adaptive_cfl!r}"]
     import jax
 
     jax.config.update("jax_enable_x64", True)
