@@ -39,6 +39,7 @@ from typing import Optional
 import jax
 import jax.numpy as jnp
 import numpy as np
+from scipy.ndimage import maximum_filter1d
 
 from ..base.errors import ConfigError
 
@@ -56,15 +57,12 @@ def richardson_factor(h: float, h_c: float, order: float) -> float:
 
 
 def running_max(e, spread: int):
-    """``max(e[i - spread : i + spread + 1])`` for every i (ends truncated); ``e`` (n,), returns (n,)."""
+    """``max(e[i - spread : i + spread + 1])`` for every i (ends truncated); ``e`` (n,), returns (n,).
+    (scipy's ``maximum_filter1d`` with ``mode="nearest"``: the repeated end values lie inside the window.)"""
     e = np.asarray(e, float)
     if spread <= 0:
         return e.copy()
-    n = e.size
-    out = np.empty(n)
-    for i in range(n):
-        out[i] = np.max(e[max(0, i - spread): i + spread + 1])
-    return out
+    return maximum_filter1d(e, size=2 * int(spread) + 1, mode="nearest")
 
 
 def _fit_dx(prob) -> float:
