@@ -12,8 +12,8 @@ import pytest
 from diffsph.base.errors import ConfigError
 from diffsph.fit.config import load_fit_config
 from diffsph.fit.report import add_inflation
-from diffsph.fit.uncertainty import (COVERAGE_INFLATION, COVERAGE_ONE, COVERAGE_TWO, coverage_fractions,
-                                     inflation_factor, widen_interval)
+from diffsph.fit.uncertainty import (COVERAGE_INFLATION, COVERAGE_MEASURED, COVERAGE_ONE, COVERAGE_TWO,
+                                     coverage_fractions, inflation_factor, widen_interval)
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -34,6 +34,21 @@ def test_quoted_widening_is_what_its_twin_ensemble_gives(key):
     assert inflation_factor(d["rows"], names, d["truth"]) == factor
     for one, two in coverage_fractions(d["rows"], names, d["truth"], factor).values():
         assert two >= COVERAGE_TWO and COVERAGE_ONE[0] <= one <= COVERAGE_ONE[1]
+
+
+@pytest.mark.parametrize("key", sorted(COVERAGE_MEASURED))
+def test_quoted_coverage_without_widening_is_what_its_twin_ensemble_gives(key):
+    fractions, n_conv, source = COVERAGE_MEASURED[key]
+    d = json.loads((ROOT / source).read_text())
+    assert (d["model"], d["mode"]) == key[:2]
+    # the shipped config's model-error term (method resolution), not switched off by an override
+    assert key[2] == "resolution" and not any(x.startswith("model_error.") for x in d["overrides"])
+    assert sum(bool(r["converged"]) for r in d["rows"]) == n_conv
+    got = coverage_fractions(d["rows"], list(fractions), d["truth"])
+    for n, (one, two) in fractions.items():
+        assert got[n] == pytest.approx((one, two), abs=1e-12)
+    # no widening is quoted for it: a factor >= 1 cannot bring an over-covering 1-sigma fraction into range
+    assert key[:2] not in COVERAGE_INFLATION and inflation_factor(d["rows"], list(fractions), d["truth"]) is None
 
 
 def test_widening_scales_each_side_about_the_estimate():
@@ -83,6 +98,16 @@ def test_unmeasured_mode_is_reported_as_such_and_none_leaves_the_report_alone():
     assert rep == _report()
     add_inflation(rep, "factor", 2.0, "oh", "coupled")
     assert rep["intervals"]["T_ign"]["upper"] == pytest.approx(732.0)
+
+
+def test_measured_coverage_without_widening_is_quoted_and_leaves_the_intervals():
+    rep = _report()
+    add_inflation(rep, "measured", 1.0, "oh", "coupled", "resolution")
+    assert rep["intervals"] == _report()["intervals"] and rep["interval_inflation"]["measured"]
+    assert rep["interval_inflation"]["factor"] == 1.0 and "c2 90% / 100%" in rep["interval_inflation"]["message"]
+    rep = _report()
+    add_inflation(rep, "measured", 1.0, "kv", "coupled", "resolution")  # not measured for K&V
+    assert "not been measured" in rep["interval_inflation"]["message"]
 
 
 def test_a_narrowing_factor_is_refused_by_the_config():

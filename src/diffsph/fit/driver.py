@@ -338,7 +338,7 @@ def run_fit(fc, *, out=None, resume=None, progress: bool = False, callback=None,
     if screen is not None or prof is not None:
         report["profile_wall_s"] = time.perf_counter() - t_start - wall_fit
     add_inflation(report, fc.uncertainty["inflate"], fc.uncertainty["inflate_factor"], fc.fit["burn_model"],
-                  final_stage)
+                  final_stage, fc.model_error["method"])
     if fc.mode == "frozen+coupled" and status == "ok" and "coupled" in stage_results:
         report["frozen_vs_coupled"] = compare_modes(prob, stage_results)
     write(status, None, None, final_report=report, unc=unc)

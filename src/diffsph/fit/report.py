@@ -12,7 +12,7 @@ import numpy as np
 from ..burn.rates import R_MOL
 from .experiment import burn_params
 from .profile import profile_issues
-from .uncertainty import COVERAGE_TWO, measured_inflation, widen_interval
+from .uncertainty import COVERAGE_TWO, measured_coverage, measured_inflation, widen_interval
 
 __all__ = ["fit_report", "add_profile", "add_screen", "add_inflation", "compare_modes", "basin_issues"]
 
@@ -96,12 +96,14 @@ def add_profile(report, prof) -> None:
         report.setdefault("intervals", {})[n] = dict(lower=d["lower"], upper=d["upper"], kind="profile likelihood")
 
 
-def add_inflation(report, setting: str, factor: float, burn_model: str, stage: str) -> None:
+def add_inflation(report, setting: str, factor: float, burn_model: str, stage: str,
+                  model_error: str = "none") -> None:
     """Widen the reported 1-sigma ``intervals`` (Gauss-Newton or profile) about the fitted values by a factor:
     ``setting = "measured"`` the twin-ensemble factor of (``burn_model``, ``stage``)
     (:data:`diffsph.fit.uncertainty.COVERAGE_INFLATION`), ``"factor"`` the given ``factor``, ``"none"``
     nothing. The intervals as computed stay in ``intervals_statistical``; ``interval_inflation`` says which
-    factor, from where, or that the coverage of this model and mode was not measured. ``stderr`` is never
+    factor, from where, the coverage measured without a widening (:data:`~diffsph.fit.uncertainty.COVERAGE_MEASURED`,
+    by ``model_error``, the config's ``model_error.method``), or that it was not measured. ``stderr`` is never
     changed (it is the Gauss-Newton error)."""
     if "intervals" not in report or setting == "none":
         return
@@ -110,6 +112,15 @@ def add_inflation(report, setting: str, factor: float, burn_model: str, stage: s
     else:
         m = measured_inflation(burn_model, stage)
         if m is None:
+            cov = measured_coverage(burn_model, stage, model_error)
+            if cov is not None:
+                fr, n, src = cov
+                report["interval_inflation"] = dict(factor=1.0, source=src, measured=True, message=(
+                    f"the coverage of {stage}-mode {burn_model} intervals with model_error = {model_error} was "
+                    f"measured on {n} twin records ({src}): truth inside 1 / 2 sigma on "
+                    + ", ".join(f"{k} {a:.0%} / {b:.0%}" for k, (a, b) in fr.items())
+                    + "; the intervals are as computed (they over-cover rather than under-cover)"))
+                return
             report["interval_inflation"] = dict(factor=1.0, source=None, measured=False, message=(
                 f"the coverage of {stage}-mode {burn_model} intervals has not been measured on a twin ensemble: "
                 "the intervals are as computed (statistical only)"))

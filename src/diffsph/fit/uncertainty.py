@@ -77,7 +77,7 @@ from .optimize.evaluators import evaluators
 from .transforms import ParamSpace
 
 __all__ = ["Issue", "Uncertainty", "gauss_newton_uncertainty", "fit_uncertainty", "COVERAGE_INFLATION",
-           "widen_interval", "coverage_fractions", "inflation_factor", "measured_inflation"]
+           "widen_interval", "coverage_fractions", "inflation_factor", "measured_inflation", "measured_coverage"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -390,6 +390,23 @@ def inflation_factor(rows, names, truth, step: float = 0.05, k_max: float = 3.0)
         if all(two >= COVERAGE_TWO for _, two in fr.values()):
             return k if all(one <= COVERAGE_ONE[1] for one, _ in fr.values()) else None
     return None
+
+
+#: Coverage measured where no widening applies, by (fit.burn_model, final-stage mode, model_error.method):
+#: ``({name: (inside 1 sigma, inside 2 sigma)}, converged records, the twin ensemble's file)``. Coupled O&H
+#: with the model-error term over-covers (its 1-sigma fraction is above the target range with no widening),
+#: so the report quotes it and leaves the intervals as computed (not narrowed on 10 records;
+#: docs/fitting.md, "Coverage"). ``tests/test_fit_inflation.py`` recomputes the fractions from the file.
+COVERAGE_MEASURED = {
+    ("oh", "coupled", "resolution"): ({"c2": (0.9, 1.0), "T_ign": (1.0, 1.0)}, 10,
+                                      "benchmarks/results/coverage_oh_coupled_coupled_config__model_error.json"),
+}
+
+
+def measured_coverage(burn_model: str, stage: str, model_error: str = "none"):
+    """The :data:`COVERAGE_MEASURED` entry for a burn model, final-stage mode and ``model_error.method``,
+    or None (not measured)."""
+    return COVERAGE_MEASURED.get((burn_model, stage, model_error))
 
 
 def measured_inflation(burn_model: str, stage: str):
