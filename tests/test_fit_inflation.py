@@ -105,6 +105,7 @@ def test_measured_coverage_without_widening_is_quoted_and_leaves_the_intervals()
     add_inflation(rep, "measured", 1.0, "oh", "coupled", "resolution")
     assert rep["intervals"] == _report()["intervals"] and rep["interval_inflation"]["measured"]
     assert rep["interval_inflation"]["factor"] == 1.0 and "c2 90% / 100%" in rep["interval_inflation"]["message"]
+    assert "over-cover" in rep["interval_inflation"]["message"]  # 90 % inside 1 sigma > COVERAGE_ONE[1]
     rep = _report()
     add_inflation(rep, "measured", 1.0, "kv", "coupled", "resolution")  # not measured for K&V
     assert "not been measured" in rep["interval_inflation"]["message"]

@@ -92,8 +92,6 @@ def test_model_sigma_adds_to_sigma_in_quadrature(prob):
 def test_frozen_fit_reports_its_resolution_error(tmp_path):
     """A frozen fit at dx 16 mm with the term against dx 32 mm: the report carries it, the chi^2 is that of the
     combined sigma, and the fit's errors grow."""
-    from diffsph.cli import fit as cli_fit  # noqa: F401
-
     p = write_config(tmp_path)
     base = fitconfig.load_fit_config(p)
     fc = fitconfig.load_fit_config(p, ['model_error.method="resolution"', "model_error.dx=32e-3"])

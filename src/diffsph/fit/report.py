@@ -12,7 +12,7 @@ import numpy as np
 from ..burn.rates import R_MOL
 from .experiment import burn_params
 from .profile import profile_issues
-from .uncertainty import COVERAGE_TWO, measured_coverage, measured_inflation, widen_interval
+from .uncertainty import COVERAGE_ONE, COVERAGE_TWO, measured_coverage, measured_inflation, widen_interval
 
 __all__ = ["fit_report", "add_profile", "add_screen", "add_inflation", "compare_modes", "basin_issues"]
 
@@ -119,7 +119,9 @@ def add_inflation(report, setting: str, factor: float, burn_model: str, stage: s
                     f"the coverage of {stage}-mode {burn_model} intervals with model_error = {model_error} was "
                     f"measured on {n} twin records ({src}): truth inside 1 / 2 sigma on "
                     + ", ".join(f"{k} {a:.0%} / {b:.0%}" for k, (a, b) in fr.items())
-                    + "; the intervals are as computed (they over-cover rather than under-cover)"))
+                    + "; the intervals are as computed"
+                    + (" (they over-cover: no widening applies)" if any(a > COVERAGE_ONE[1] for a, _ in fr.values())
+                       else "")))
                 return
             report["interval_inflation"] = dict(factor=1.0, source=None, measured=False, message=(
                 f"the coverage of {stage}-mode {burn_model} intervals has not been measured on a twin ensemble: "
