@@ -22,9 +22,20 @@ from .transforms import dtheta_dz, from_unconstrained
 __all__ = ["Problem"]
 
 
-def _central(parts, cols, z, data, h_all):
+#: how the perturbed runs of a finite-difference Jacobian are batched, per mode. ``vmap`` for the frozen
+#: curves (cheap, vectorised arithmetic); ``map`` (``lax.map``: one compiled run, looped) for coupled runs:
+#: the SPH step on ~800 particles does not gain from batching, and the batched gathers and scatters of the
+#: cloud windows cost more than a loop (the 4-run central batch of exp6: 3.8x one run looped, 4.6x
+#: vmapped; benchmarks/results/step_cost.json)
+FD_BATCH = {"frozen": "vmap", "coupled": "map"}
+
+
+def _central(parts, cols, z, data, h_all, batch: str = "vmap"):
     """Central-difference Jacobian (m, p) of the stacked residual blocks ``parts[k](z, data[k])`` with steps
-    ``h_all`` in z; block k only in its columns ``cols[k]``, its 2 p_k runs as one ``vmap`` batch."""
+    ``h_all`` in z; block k only in its columns ``cols[k]``, its 2 p_k runs as one batch (``batch``:
+    ``"vmap"`` or ``"map"``, :data:`FD_BATCH`)."""
+    if batch not in ("vmap", "map"):
+        raise ValueError(f"batch must be 'vmap' or 'map', got {batch!r}")
     p = z.shape[0]
     blocks = []
     for k, r in enumerate(parts):
@@ -32,7 +43,8 @@ def _central(parts, cols, z, data, h_all):
         h = h_all[c]
         E = jnp.eye(p, dtype=z.dtype)[c] * h[:, None]
         Z = jnp.concatenate([z[None, :] + E, z[None, :] - E])
-        R = jax.vmap(lambda zz: r(zz, data[k]))(Z)
+        run = lambda zz, k=k, r=r: r(zz, data[k])  # noqa: E731
+        R = jax.vmap(run)(Z) if batch == "vmap" else jax.lax.map(run, Z)
         Jk = ((R[: len(c)] - R[len(c):]) / (2.0 * h[:, None])).T
         blocks.append(jnp.zeros((Jk.shape[0], p), z.dtype).at[:, c].set(Jk))
     return jnp.concatenate(blocks, axis=0)
@@ -228,7 +240,8 @@ class Problem:
         if key not in self._res:
             parts = self.residual_parts(mode, "none")
             cols = self._columns(len(parts))
-            self._res[key] = jax.jit(lambda z, data, h: _central(parts, cols, z, data, h))
+            batch = FD_BATCH[mode]
+            self._res[key] = jax.jit(lambda z, data, h: _central(parts, cols, z, data, h, batch))
         return self._res[key]
 
     def loss_batch(self, mode: str):

@@ -46,16 +46,21 @@ from .transforms import ParamSpace, from_unconstrained
 __all__ = ["profile_intervals", "fd_jacobian", "gn_screen", "profile_issues"]
 
 
-def fd_jacobian(fun: Callable, rel_step: float = 1e-3, abs_step: float = 1e-3):
+def fd_jacobian(fun: Callable, rel_step: float = 1e-3, abs_step: float = 1e-3, batch: str = "map"):
     """Jitted central-difference Jacobian ``(z, args) -> (m, n)`` of ``fun(z, args) -> (r, aux)``; the
-    2n perturbed evaluations run as one ``vmap`` batch. Step ``max(rel_step |z_j|, abs_step)`` in z."""
+    2n perturbed evaluations run as one batch, ``batch = "map"`` (``lax.map``, the default: for coupled
+    runs, which a loop runs faster than ``vmap``, :data:`diffsph.fit.problem.FD_BATCH`) or ``"vmap"``.
+    Step ``max(rel_step |z_j|, abs_step)`` in z."""
+    if batch not in ("vmap", "map"):
+        raise ValueError(f"batch must be 'vmap' or 'map', got {batch!r}")
 
     def J(z, args):
         n = z.shape[0]
         h = jnp.maximum(rel_step * jnp.abs(z), abs_step)
         E = jnp.eye(n, dtype=z.dtype) * h[:, None]
         Z = jnp.concatenate([z[None, :] + E, z[None, :] - E])
-        R = jax.vmap(lambda zz: fun(zz, args)[0])(Z)
+        run = lambda zz: fun(zz, args)[0]  # noqa: E731
+        R = jax.vmap(run)(Z) if batch == "vmap" else jax.lax.map(run, Z)
         return ((R[:n] - R[n:]) / (2.0 * h[:, None])).T
 
     return jax.jit(J)
@@ -112,7 +117,7 @@ def profile_intervals(residual_fn: Callable, z_opt, loss_opt: float, cov_z, *, s
     cov_z : (p, p) Gauss--Newton covariance in z (step scale and warm-start direction).
     delta : ``L_p - L_min`` that defines the interval (0.5 s^2 for one sigma).
     which : indices of the parameters to profile (default all).
-    jac : inner-LM Jacobian, ``"fd"`` (vmapped central differences, for coupled runs) or ``"fwd"``.
+    jac : inner-LM Jacobian, ``"fd"`` (central differences, :func:`fd_jacobian`, for coupled runs) or ``"fwd"``.
     stat : None (inner LM stops on ``tol``) or a :class:`~diffsph.fit.optimize.stopping.StatTest`: the
         inner fits stop when a further step could not change chi^2 by ``stat.chi2_tol`` (or moves less
         than ``stat.step_tol`` conditional errors) -- the profile needs ``L_p`` to a small fraction of
