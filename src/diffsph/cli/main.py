@@ -65,6 +65,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     start_clock(process=argv is None)
+    if argv is None:
+        # a real `diffsph` process: compiled code is cached between commands (diffsph.base.cache)
+        from ..base.cache import enable_compile_cache
+
+        enable_compile_cache()
     argv = sys.argv[1:] if argv is None else list(argv)
     try:
         parser = build_parser()

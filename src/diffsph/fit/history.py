@@ -37,6 +37,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..base.atomic import atomic_path
+from ..base.cache import cache_dir
 from ..base.errors import ConfigError, SimulationError
 from ..core import integrator
 from ..core.cloud import gas_at
@@ -209,19 +210,6 @@ def _source_hash() -> str:
             h.update(str(p.relative_to(root)).encode())
             h.update(p.read_bytes())
     return h.hexdigest()[:16]
-
-
-def cache_dir() -> Optional[Path]:
-    """Directory for cached inert histories: ``$DIFFSPH_CACHE`` (a path; '' or 'off' disables the cache
-    for the whole process), else ``$XDG_CACHE_HOME/diffsph`` or ``~/.cache/diffsph``. A single run or fit
-    turns the cache off with ``use_cache=False`` (``fit.cache = false``, ``diffsph fit --no-cache``)."""
-    env = os.environ.get("DIFFSPH_CACHE")
-    if env is not None:
-        if env.strip().lower() in ("", "0", "off", "none", "no"):
-            return None
-        return Path(env)
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "diffsph"
 
 
 def _cache_key(cfg, n_sub, chunk, t_end) -> str:
