@@ -116,8 +116,8 @@ def test_vmapped_coupled_batch_equals_serial_runs(prob):
 
 def test_jacobian_kinds_agree_with_block_structure(tmp_path):
     """jvp (per-parameter tangents, block-structured for joint fits) equals jax.jacfwd; central differences
-    (one vmapped batch per experiment) agree to O(step^2) -- on a two-experiment frozen problem with c2
-    shared and T_ign per experiment."""
+    (one vmapped batch per experiment) agree to O(step^2) and forward differences to O(step) -- on a
+    two-experiment frozen problem with c2 shared and T_ign per experiment."""
     p = write_config(tmp_path)
     text = p.read_text().replace("bounds = [650.0, 820.0]", "bounds = [650.0, 820.0]\nshared = false")
     text += text[text.index("[[experiment]]"):].replace('name = "exp6"', 'name = "exp6b"')
@@ -136,6 +136,21 @@ def test_jacobian_kinds_agree_with_block_structure(tmp_path):
     scale = np.abs(J_fwd).max(axis=0)
     np.testing.assert_allclose(J_jvp, J_fwd, rtol=0, atol=1e-12 * scale.max())
     assert np.max(np.abs(J_fd - J_fwd) / scale) < 1e-4
+    # forward differences (the centre is the residual at z): first order in the step
+    errs = []
+    for step in (1e-4, 1e-5):
+        J_f, (r_f, aux_f) = pr.jac_arg("frozen", "fd_forward", step)(z, data)
+        errs.append(np.max(np.abs(np.asarray(J_f) - J_fwd) / scale))
+        np.testing.assert_allclose(np.asarray(r_f), np.asarray(r(z, data)[0]), rtol=0, atol=1e-13)
+        np.testing.assert_allclose(np.asarray(aux_f["scale"]), np.asarray(r(z, data)[1]["scale"]), rtol=1e-13)
+    assert errs[0] < 2e-2 and 7.0 < errs[0] / errs[1] < 14.0, errs  # first order: 10x per decade
+    # the central batch looped (lax.map, as coupled runs use it) equals the vmapped one
+    from diffsph.fit.problem import _central
+    parts, cols = pr.residual_parts("frozen", "none"), pr._columns(2)
+    h = jnp.full((3,), 1e-3)
+    Jv = np.asarray(jax.jit(lambda z, d: _central(parts, cols, z, d, h, "vmap"))(z, data))
+    Jm = np.asarray(jax.jit(lambda z, d: _central(parts, cols, z, d, h, "map"))(z, data))
+    np.testing.assert_allclose(Jm, Jv, rtol=0, atol=1e-9 * np.abs(Jv).max())
 
 
 @pytest.mark.slow  # thorough tier: benchmarks/thorough_tests.py (the README's command leaves it out for time)

@@ -161,9 +161,11 @@ def _opt_keys(max_iter, tol, gtol, lambda0):
         "tol": Key("float", tol, "relative loss / step tolerance", _pos),
         "gtol": Key("float", gtol, "gradient (cosine) tolerance", _pos),
         "jac": Key("str", "fwd", "Jacobian of LM: fwd (jax.jacfwd), jvp (one jax.jvp per parameter), rev "
-                   "(jax.jacrev), fd (central differences, all points in one vmapped batch)",
-                   choices=("fwd", "jvp", "rev", "fd")),
-        "fd_step": Key("float", 1e-3, "jac = fd: step relative to each parameter's value", _pos),
+                   "(jax.jacrev), fd (central differences, 2p runs in one batch), fd_forward (forward "
+                   "differences: p + 1 runs, the centre being the residual LM needs anyway; the stopping test "
+                   "still confirms with central differences)",
+                   choices=("fwd", "jvp", "rev", "fd", "fd_forward")),
+        "fd_step": Key("float", 1e-3, "jac = fd / fd_forward: step relative to each parameter's value", _pos),
         "learning_rate": Key("float", 0.05, "adam learning rate", _pos),
         "lambda0": Key("float", lambda0, "LM initial damping (relative)", _pos),
         "speculate": Key("bool", True, "LM: evaluate a trial after an accepted step with its Jacobian "

@@ -111,7 +111,7 @@ def coupled_estimate(prob, settings, n_params: int) -> str:
     steps = [e.window_steps() for e in prob.experiments]
     per = sum(estimate_steps(n, int(e.setup.meta["particles"]), int(e.setup.meta["cloud_particles"]), burn=True,
                              compile=False)["wall_s"] for n, e in zip(steps, prob.experiments))
-    jac_runs = {"fd": 2 * n_params, "fwd": n_params + 1, "jvp": n_params + 1, "rev": 3}.get(settings["jac"], n_params + 1)
+    jac_runs = {"fd": 2 * n_params, "fd_forward": n_params, "fwd": n_params + 1, "jvp": n_params + 1, "rev": 3}.get(settings["jac"], n_params + 1)
     bound = settings["max_iter"] * (1 + jac_runs) * per
     return (f"coupled stage: each evaluation is a reactive run of {' + '.join(map(str, steps))} steps "
             f"(estimated {human_seconds(per)} after compiling); at most {settings['max_iter']} iterations of "

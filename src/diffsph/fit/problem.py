@@ -173,7 +173,8 @@ class Problem:
 
     def jac_arg(self, mode: str, kind: str, fd_step: float = 1e-3):
         """What ``minimize(jac=...)`` gets for a Jacobian ``kind``: "fwd"/"rev" as they are; "jvp" and
-        "fd" as jitted callables ``(z, data) -> J`` (cached, so their compiled code is reused).
+        "fd" as jitted callables ``(z, data) -> J`` (cached, so their compiled code is reused); "fd_forward"
+        as ``(z, data) -> (J, (r, aux))`` (:meth:`_forward_jac`).
 
         Both use the block structure of a joint fit: experiment k's residuals depend only on the shared
         coordinates and its own, so only those columns are computed.
@@ -192,9 +193,13 @@ class Problem:
         key = ("jac", mode, kind, float(fd_step))
         if key in self._res:
             return self._res[key]
-        if kind not in ("jvp", "fd"):
-            raise ConfigError(f"unknown Jacobian kind {kind!r} (fwd, jvp, rev, fd)")
+        if kind not in ("jvp", "fd", "fd_forward"):
+            raise ConfigError(f"unknown Jacobian kind {kind!r} (fwd, jvp, rev, fd, fd_forward)")
         space = self.space
+        if kind == "fd_forward":
+            f = self._forward_jac(mode, fd_step)
+            self._res[key] = f
+            return f
         if kind == "fd":
             # the resolution Jacobian's compiled batch with the steps fd_step |theta_i| mapped to z: one
             # compilation of the vmapped runs serves both
@@ -226,6 +231,37 @@ class Problem:
 
         f = jax.jit(J)
         self._res[key] = f
+        return f
+
+    def _forward_jac(self, mode: str, fd_step: float):
+        r"""``(z, data) -> (J, (r, aux))``: forward differences with step ``fd_step |theta_i|`` (in z through
+        the transform), J_i = (r(z + h_i e_i) - r(z)) / h_i, the p + 1 runs -- the centre first -- as one batch
+        (:data:`FD_BATCH`). The centre *is* the residual LM needs at z, so a Jacobian costs p + 1 runs where
+        central differences cost 2p and a separate residual (exp6, p = 2: 3 runs against 5). The first-order
+        error, h/2 |d^2 r/dtheta^2|, only steers LM: its stopping test recomputes the Jacobian by central
+        differences at 0.3 standard errors before it declares convergence, and the reported errors come
+        from that one (:mod:`diffsph.fit.optimize.stopping`). The callable carries ``with_residual = True``
+        (:mod:`diffsph.fit.optimize.evaluators`)."""
+        space = self.space
+        res = self.residual_fn(mode, "none")
+        batch = FD_BATCH[mode]
+
+        def jr(z, data):
+            theta = from_unconstrained(space, z)
+            D = dtheta_dz(space, z)
+            h = fd_step * jnp.maximum(jnp.abs(theta), 1e-300) / jnp.where(D > 0, D, 1.0)
+            Z = jnp.concatenate([z[None, :], z[None, :] + jnp.diag(h)])
+            run = lambda zz: res(zz, data)  # noqa: E731
+            R, aux = jax.vmap(run)(Z) if batch == "vmap" else jax.lax.map(run, Z)
+            J = ((R[1:] - R[0][None, :]) / h[:, None]).T
+            return J, (R[0], jax.tree.map(lambda a: a[0], aux))
+
+        jitted = jax.jit(jr)
+
+        def f(z, data):
+            return jitted(z, data)
+
+        f.with_residual = True
         return f
 
     def _columns(self, n_parts):

@@ -47,6 +47,10 @@ class _Problem:
         elif jac == "rev":
             self.jac_kind = "rev"
             self.res_jac = jax.jit(jax.jacrev(r_twice, has_aux=True))
+        elif callable(jac) and getattr(jac, "with_residual", False):
+            # a Jacobian that computes the residual at z on the way (forward differences): (J, (r, aux))
+            self.jac_kind = "user"
+            self.res_jac = (lambda z, args: jac(z, args)) if with_args else (lambda z, args: jac(z))
         elif callable(jac):
             self.jac_kind = "user"
 
