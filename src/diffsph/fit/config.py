@@ -34,7 +34,7 @@ Layout (every key but the experiments' ``name``/``scene``/``curve`` has a defaul
     tol = 1e-8
     gtol = 1e-10
     jac = "fwd"                  # fwd (jax.jacfwd) | jvp (one jax.jvp per parameter) | rev (jax.jacrev)
-                                 # | fd (central differences, one vmapped batch; fd_step = 1e-3 relative)
+                                 # | fd (central differences, one batch; fd_step = 1e-3 relative) | fd_forward
     learning_rate = 0.05         # adam only
     lambda0 = 0.3                # lm only: initial damping, relative to the column scaling (a frozen first
                                  # stage; 1.0 for the polish and when mode = "coupled")
