@@ -12,8 +12,8 @@ minimum and median of ``--repeats`` calls after a compiling call:
 * ``fit``: the fit's own coupled residual and its central-difference Jacobian (``Problem.jac_arg``), first
   call (compile + run) and then per call.
 
-``--against PATH``: run the same measurement with another checkout's ``src`` (e.g. a ``git worktree`` of an
-older commit) in a subprocess, alternating with this one ``--rounds`` times, and write both with their
+``--against PATH``: run the same measurement with another checkout's ``src`` and its copy of the config (e.g.
+a ``git worktree`` of an older commit) in a subprocess, alternating with this one ``--rounds`` times, and write both with their
 ratios -- the side-by-side figure a change is judged by on a shared machine.
 
 Writes ``results/step_cost.json`` (``--tag`` a suffix). The curves are synthetic (fitting/README.md).
@@ -122,16 +122,18 @@ def main(argv=None):
         print(json.dumps(measure(a.config, a.records, a.repeats)))
         return 0
     out = dict(C.header(False), benchmark="step_cost", definitions=__doc__, config=os.path.relpath(a.config, ROOT))
-    sides = {"this": os.path.join(ROOT, "src")}
+    # each checkout reads its own copy of the config (an older one may not know a newer setting)
+    sides = {"this": ROOT}
     if a.against:
-        sides["against"] = os.path.join(os.path.abspath(a.against), "src")
+        sides["against"] = os.path.abspath(a.against)
+    rel = os.path.relpath(os.path.abspath(a.config), ROOT)
     runs = {k: [] for k in sides}
     for rnd in range(a.rounds if a.against else 1):
-        for k, src in sides.items():
-            env = dict(os.environ, PYTHONPATH=src)
-            p = subprocess.run([sys.executable, os.path.abspath(__file__), "--worker", "--config", a.config,
+        for k, root in sides.items():
+            env = dict(os.environ, PYTHONPATH=os.path.join(root, "src"))
+            p = subprocess.run([sys.executable, os.path.abspath(__file__), "--worker", "--config", os.path.join(root, rel),
                                 "--records", str(a.records), "--repeats", str(a.repeats)],
-                               capture_output=True, text=True, env=env, cwd=ROOT)
+                               capture_output=True, text=True, env=env, cwd=root)
             if p.returncode != 0:
                 sys.stderr.write(p.stderr[-3000:])
                 raise SystemExit(f"step_cost: the {k} worker failed (exit {p.returncode})")
