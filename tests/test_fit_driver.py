@@ -110,7 +110,12 @@ def invoke(*argv):
 @pytest.mark.parametrize("name", ["exp6", "exp6_kv", "exp28", "exp29", "exp30", "joint"])
 def test_shipped_configs_and_data_validate(name):
     fc = fitconfig.load_fit_config(FITTING / f"{name}.toml")
-    assert fc.mode == "frozen+coupled"
+    if name == "exp28":
+        # its frozen optimum leads the polish into the second basin: coupled only, from a coupled grid's
+        # basins (docs/fitting.md, exp28)
+        assert fc.mode == "coupled" and fc.start["method"] == "grid" and fc.start["starts"] >= 2
+    else:
+        assert fc.mode == "frozen+coupled"
     space = fc.param_space()
     assert np.all((space.theta0 > space.lo) & (space.theta0 < space.hi))
     for e in fc.experiments:
