@@ -199,7 +199,7 @@ def exchange_step(state, gh: Gas, dh: Dust, geom, cg: CloudGeom, r, params, mode
     # m = 0: temperature frozen. T(e(T) + q) is a long element-wise chain (Newton on two Shomate
     # branches, diffsph.physics.thermo) with many consumers (the burn's enthalpy, the checks, the
     # parcel sort): computed once behind a fusion boundary instead of re-derived in each of them
-    # (identical results; the coupled exp6 step 6 % faster, benchmarks/results/step_cost.json)
+    # (identical results; the coupled exp6 step ~6 % faster in an interleaved A/B, docs/fitting.md)
     T_new = materialised(lambda a: laws.add_heat(*a), (d.T, safe_div(heat_d, d.m)), state.t)
     xg_new, xf_new = scheme.move(g, r, vbar_g, model, dt)
     xd_new = d.x + dt * vbar_d

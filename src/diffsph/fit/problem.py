@@ -25,8 +25,8 @@ __all__ = ["Problem"]
 #: how the perturbed runs of a finite-difference Jacobian are batched, per mode. ``vmap`` for the frozen
 #: curves (cheap, vectorised arithmetic); ``map`` (``lax.map``: one compiled run, looped) for coupled runs:
 #: the SPH step on ~800 particles does not gain from batching, and the batched gathers and scatters of the
-#: cloud windows cost more than a loop (the 4-run central batch of exp6: 3.8x one run looped, 4.6x
-#: vmapped; benchmarks/results/step_cost.json)
+#: cloud windows cost more than a loop (the 4-run central batch of exp6: 3.7x one run looped, 4.4x
+#: vmapped, benchmarks/results/step_cost.json; 3.8x and 4.6x in an in-process A/B)
 FD_BATCH = {"frozen": "vmap", "coupled": "map"}
 
 
@@ -241,7 +241,8 @@ class Problem:
         error, h/2 |d^2 r/dtheta^2|, only steers LM: its stopping test recomputes the Jacobian by central
         differences at 0.3 standard errors before it declares convergence, and the reported errors come
         from that one (:mod:`diffsph.fit.optimize.stopping`). The callable carries ``with_residual = True``
-        (:mod:`diffsph.fit.optimize.evaluators`)."""
+        (:mod:`diffsph.fit.optimize.evaluators`). No block structure: every perturbed run evaluates every
+        experiment, so for a joint fit central ``fd`` (per-experiment columns) may cost fewer runs."""
         space = self.space
         res = self.residual_fn(mode, "none")
         batch = FD_BATCH[mode]
