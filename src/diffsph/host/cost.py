@@ -25,9 +25,14 @@ from .api import run
 __all__ = ["COST_MODEL", "estimate_run", "estimate_steps", "cost_of_particle_phase"]
 
 #: coefficients of the cost model (module docstring), fitted by benchmarks/cost_model.py on the
-#: development machine (benchmarks/results/cost_model.json holds the rows and the accuracy)
-COST_MODEL = dict(step_us=600.0, gas_particle_step_us=0.05, cloud_particle_step_us=20.0,
-                  burning_cloud_particle_step_us=0.0, compile_s=dict(gas=5.0, cloud=15.0, burn=15.0))
+#: development machine (benchmarks/results/cost_model.json holds the rows and the accuracy; 2026-12-22,
+#: 2 cores at load ~1.5: the check rows' estimate / measured 0.94 ... 3.8, median 1.8 -- an estimate from
+#: above). The burning term is fitted at -0.55 us and held at 0: a burn model does not make a step
+#: cheaper, the negative value is the scatter of the inert fit rows. The 2026-12-17 coefficients
+#: (step 600 us, 20 us per parcel; measured at load 7-12) over-estimated the exp6 runs 10-25x.
+#: A coupled fit's window runs (no sensors, no snapshots) cost about a fifth of what this says.
+COST_MODEL = dict(step_us=370.0, gas_particle_step_us=0.001, cloud_particle_step_us=1.4,
+                  burning_cloud_particle_step_us=0.0, compile_s=dict(gas=1.2, cloud=4.1, burn=4.2))
 
 
 def estimate_steps(steps: int, particles: int, cloud_particles: int = 0, burn: bool = False,
