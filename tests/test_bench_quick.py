@@ -57,7 +57,9 @@ def test_bench_unwritable_out_fails(tmp_path):
 
 def test_nonfinite_result_fails(tmp_path, monkeypatch):
     """A benchmark whose JSON holds a non-finite number is reported as failed (run.py exits 1)."""
-    sys.path.insert(0, os.path.join(ROOT, "benchmarks"))
+    # for this test only: left on sys.path, benchmarks/coverage.py would shadow the `coverage` package that
+    # numba (under pyMRAW, the camera extra) probes, failing later tests in the same worker
+    monkeypatch.syspath_prepend(os.path.join(ROOT, "benchmarks"))
     import _common
     import run as bench_run
 

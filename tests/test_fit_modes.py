@@ -143,7 +143,9 @@ def test_jacobian_kinds_agree_with_block_structure(tmp_path):
         errs.append(np.max(np.abs(np.asarray(J_f) - J_fwd) / scale))
         np.testing.assert_allclose(np.asarray(r_f), np.asarray(r(z, data)[0]), rtol=0, atol=1e-13)
         np.testing.assert_allclose(np.asarray(aux_f["scale"]), np.asarray(r(z, data)[1]["scale"]), rtol=1e-13)
-    assert errs[0] < 2e-2 and 7.0 < errs[0] / errs[1] < 14.0, errs  # first order: 10x per decade
+    # first order: the error falls 10x per decade of step (measured 7.1e-3 at 1e-4: h/2 |r''| of the frozen
+    # curve in T_ign, whose switch width is 5 K)
+    assert errs[0] < 1e-2 and 8.0 < errs[0] / errs[1] < 12.0, errs
     # the central batch looped (lax.map, as coupled runs use it) equals the vmapped one
     from diffsph.fit.problem import _central
     parts, cols = pr.residual_parts("frozen", "none"), pr._columns(2)

@@ -17,6 +17,7 @@ import numpy as np
 from ..base.errors import ConfigError
 from .experiment import Experiment
 from .loss import scaled_fit, weights_from_sigma
+from .optimize.evaluators import batch_map
 from .transforms import dtheta_dz, from_unconstrained
 
 __all__ = ["Problem"]
@@ -34,8 +35,6 @@ def _central(parts, cols, z, data, h_all, batch: str = "vmap"):
     """Central-difference Jacobian (m, p) of the stacked residual blocks ``parts[k](z, data[k])`` with steps
     ``h_all`` in z; block k only in its columns ``cols[k]``, its 2 p_k runs as one batch (``batch``:
     ``"vmap"`` or ``"map"``, :data:`FD_BATCH`)."""
-    if batch not in ("vmap", "map"):
-        raise ValueError(f"batch must be 'vmap' or 'map', got {batch!r}")
     p = z.shape[0]
     blocks = []
     for k, r in enumerate(parts):
@@ -43,11 +42,18 @@ def _central(parts, cols, z, data, h_all, batch: str = "vmap"):
         h = h_all[c]
         E = jnp.eye(p, dtype=z.dtype)[c] * h[:, None]
         Z = jnp.concatenate([z[None, :] + E, z[None, :] - E])
-        run = lambda zz, k=k, r=r: r(zz, data[k])  # noqa: E731
-        R = jax.vmap(run)(Z) if batch == "vmap" else jax.lax.map(run, Z)
+        R = batch_map(lambda zz, k=k, r=r: r(zz, data[k]), Z, batch)
         Jk = ((R[: len(c)] - R[len(c):]) / (2.0 * h[:, None])).T
         blocks.append(jnp.zeros((Jk.shape[0], p), z.dtype).at[:, c].set(Jk))
     return jnp.concatenate(blocks, axis=0)
+
+
+def _z_steps(space, z, fd_step: float):
+    """Finite-difference steps in z for a step ``fd_step |theta_i|`` in each physical parameter (mapped
+    through the transform's derivative)."""
+    theta = from_unconstrained(space, z)
+    D = dtheta_dz(space, z)
+    return fd_step * jnp.maximum(jnp.abs(theta), 1e-300) / jnp.where(D > 0, D, 1.0)
 
 
 class Problem:
@@ -202,14 +208,10 @@ class Problem:
             return f
         if kind == "fd":
             # the resolution Jacobian's compiled batch with the steps fd_step |theta_i| mapped to z: one
-            # compilation of the vmapped runs serves both
+            # compilation of the batched runs serves both
             central = self.resolution_jac(mode)
 
-            @jax.jit
-            def steps(z):
-                theta = from_unconstrained(space, z)
-                D = dtheta_dz(space, z)
-                return fd_step * jnp.maximum(jnp.abs(theta), 1e-300) / jnp.where(D > 0, D, 1.0)
+            steps = jax.jit(lambda z: _z_steps(space, z, fd_step))
 
             def f(z, data):
                 return central(z, data, steps(z))
@@ -248,12 +250,9 @@ class Problem:
         batch = FD_BATCH[mode]
 
         def jr(z, data):
-            theta = from_unconstrained(space, z)
-            D = dtheta_dz(space, z)
-            h = fd_step * jnp.maximum(jnp.abs(theta), 1e-300) / jnp.where(D > 0, D, 1.0)
+            h = _z_steps(space, z, fd_step)
             Z = jnp.concatenate([z[None, :], z[None, :] + jnp.diag(h)])
-            run = lambda zz: res(zz, data)  # noqa: E731
-            R, aux = jax.vmap(run)(Z) if batch == "vmap" else jax.lax.map(run, Z)
+            R, aux = batch_map(lambda zz: res(zz, data), Z, batch)
             J = ((R[1:] - R[0][None, :]) / h[:, None]).T
             return J, (R[0], jax.tree.map(lambda a: a[0], aux))
 

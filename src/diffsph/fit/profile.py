@@ -41,6 +41,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .optimize import minimize
+from .optimize.evaluators import BATCHES, batch_map
 from .transforms import ParamSpace, from_unconstrained
 
 __all__ = ["profile_intervals", "fd_jacobian", "gn_screen", "profile_issues"]
@@ -51,16 +52,15 @@ def fd_jacobian(fun: Callable, rel_step: float = 1e-3, abs_step: float = 1e-3, b
     2n perturbed evaluations run as one batch, ``batch = "map"`` (``lax.map``, the default: for coupled
     runs, which a loop runs faster than ``vmap``, :data:`diffsph.fit.problem.FD_BATCH`) or ``"vmap"``.
     Step ``max(rel_step |z_j|, abs_step)`` in z."""
-    if batch not in ("vmap", "map"):
-        raise ValueError(f"batch must be 'vmap' or 'map', got {batch!r}")
+    if batch not in BATCHES:
+        raise ValueError(f"batch must be one of {BATCHES}, got {batch!r}")
 
     def J(z, args):
         n = z.shape[0]
         h = jnp.maximum(rel_step * jnp.abs(z), abs_step)
         E = jnp.eye(n, dtype=z.dtype) * h[:, None]
         Z = jnp.concatenate([z[None, :] + E, z[None, :] - E])
-        run = lambda zz: fun(zz, args)[0]  # noqa: E731
-        R = jax.vmap(run)(Z) if batch == "vmap" else jax.lax.map(run, Z)
+        R = batch_map(lambda zz: fun(zz, args)[0], Z, batch)
         return ((R[:n] - R[n:]) / (2.0 * h[:, None])).T
 
     return jax.jit(J)

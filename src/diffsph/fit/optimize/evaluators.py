@@ -13,7 +13,22 @@ import weakref
 import jax
 import jax.numpy as jnp
 
-__all__ = ["evaluators"]
+__all__ = ["evaluators", "batch_map", "BATCHES"]
+
+
+#: how a batch of points is evaluated (:func:`batch_map`)
+BATCHES = ("vmap", "map")
+
+
+def batch_map(fn, Z, batch: str):
+    """``fn`` at each row of ``Z``, stacked: ``"vmap"`` (one vectorised program) or ``"map"`` (``lax.map``: one
+    compiled evaluation, looped -- faster than ``vmap`` for coupled SPH runs on CPU,
+    :data:`diffsph.fit.problem.FD_BATCH`)."""
+    if batch == "vmap":
+        return jax.vmap(fn)(Z)
+    if batch == "map":
+        return jax.lax.map(fn, Z)
+    raise ValueError(f"batch must be one of {BATCHES}, got {batch!r}")
 
 
 class _Problem:
