@@ -18,7 +18,8 @@ Parts (``--parts``, all by default):
 
 Writes ``benchmarks/results/adaptive_dt.json`` (parts merge into an existing file).
 
-Usage: ``python benchmarks/adaptive_dt.py [--parts riemann,exp6,fit] [--peers] [--repeats 3] [--adaptive-cfl C]``
+Usage: ``python benchmarks/adaptive_dt.py [--parts riemann,exp6,fit] [--peers] [--repeats 3] [--adaptive-cfl C]
+[--variants fixed,adaptive,hancock_adaptive,...] [--out FILE]`` (``VARIANTS``: the riemann rows' settings)
 """
 from __future__ import annotations
 
@@ -42,6 +43,21 @@ FIXED = {"riemann": ['numerics.dt_mode="fixed"', "numerics.cfl=0.3", "numerics.c
 EXP6 = ["run.t_end=25e-3", "run.n_snapshots=25", "run.records_per_snapshot=200"]
 # the adaptive step as measured (not the default: the schema note of numerics.dt_mode)
 ADAPTIVE = ['numerics.dt_mode="adaptive"', "numerics.cfl=0.5", "numerics.cfl_limit=0.75"]
+# the MUSCL-Hancock predictor (numerics.predictor = "hancock", gas only): stable to a measured Courant number
+# past 1, so the adaptive step holds 0.9 (PyClaw's own target); "fixed" variants take the a-priori step at
+# cfl 2.0, which measures 0.82-0.95 on these problems
+HANCOCK = ['numerics.predictor="hancock"']
+VARIANTS = {
+    "fixed": lambda: FIXED["riemann"],
+    "adaptive": lambda: ADAPTIVE,
+    "hancock_adaptive": lambda: HANCOCK + ['numerics.dt_mode="adaptive"', "numerics.cfl=0.9", "numerics.cfl_limit=1.2"],
+    "hancock_mc_adaptive": lambda: HANCOCK + ['numerics.limiter="mc"', 'numerics.dt_mode="adaptive"', "numerics.cfl=0.9",
+                                              "numerics.cfl_limit=1.2"],
+    "hancock_fixed": lambda: HANCOCK + ['numerics.dt_mode="fixed"', "numerics.cfl=2.0", "numerics.cfl_limit=1.2"],
+    "hancock_mc_fixed": lambda: HANCOCK + ['numerics.limiter="mc"', 'numerics.dt_mode="fixed"', "numerics.cfl=2.0",
+                                           "numerics.cfl_limit=1.2"],
+    "default": lambda: [],  # the scene's own settings
+}
 
 
 def _res_row(res, t):
@@ -51,16 +67,16 @@ def _res_row(res, t):
                 dt_mode=s.get("dt_mode"), **t)
 
 
-def part_riemann(repeats, peers):
+def part_riemann(repeats, peers, variants=("fixed", "adaptive")):
     from bench_pareto import _measure, _star_region
     from diffsph.scenes.load import load_scene
 
     rows = []
     for problem in ("sod", "strong"):
         for n in NS:
-            for mode in ("fixed", "adaptive"):
+            for mode in variants:
                 ov = [f"numerics.particles={n}"] + (["numerics.dx=0"] if problem == "strong" else [])
-                ov += FIXED["riemann"] if mode == "fixed" else ADAPTIVE
+                ov += VARIANTS[mode]()
                 cfg = load_scene(problem, ov)
                 res, t = _measure(cfg, repeats, long_s=30.0)
                 row = dict(problem=problem, solver="diffsph", mode=mode, n=n, overrides=ov, cfl=cfg["numerics"]["cfl"],
@@ -74,7 +90,7 @@ def part_riemann(repeats, peers):
     out = dict(rows=rows)
     if peers:
         out["pyclaw"] = _pyclaw_rows(repeats)
-        out["time_to_equal_error"] = _equal_error(rows, out["pyclaw"])
+        out["time_to_equal_error"] = _equal_error(rows, out["pyclaw"], variants)
     return out
 
 
@@ -105,8 +121,8 @@ def _pyclaw_rows(repeats):
     return rows
 
 
-def _equal_error(rows, claw):
-    """diffsph's (adaptive, and fixed) wall time at each PyClaw row's density L1: log-log interpolation
+def _equal_error(rows, claw, variants=("adaptive", "fixed")):
+    """diffsph's wall time (each variant's) at each PyClaw row's density L1: log-log interpolation
     between the two diffsph rows whose L1 brackets it (None outside the measured range)."""
     if not isinstance(claw, list):
         return None
@@ -115,7 +131,7 @@ def _equal_error(rows, claw):
         if c.get("l1_density") is None or c.get("wall_s") is None:
             continue
         e = dict(problem=c["problem"], pyclaw_n=c["n"], pyclaw_l1=c["l1_density"], pyclaw_wall_s=c["wall_s"])
-        for mode in ("adaptive", "fixed"):
+        for mode in variants:
             pts = sorted([(r["l1_density"], r["wall_s"]) for r in rows if r["problem"] == c["problem"]
                           and r["mode"] == mode and r.get("l1_density") and r.get("wall_s")], reverse=True)
             w = None
@@ -132,13 +148,24 @@ def _equal_error(rows, claw):
     return out
 
 
-def part_exp6():
+EXP6_VARIANTS = {
+    "fixed": lambda: FIXED["exp6"],
+    "adaptive": lambda: ADAPTIVE,
+    # two-phase Hancock: the gas pair states from the step's start, moved dt/2 (MUSCL-Hancock); the phases
+    # still couple at the lagged mid-point state (core.integrator.step)
+    "hancock_adaptive": lambda: HANCOCK + ['numerics.dt_mode="adaptive"', "numerics.cfl=0.9", "numerics.cfl_limit=1.2"],
+}
+
+
+def part_exp6(variants=("fixed", "adaptive")):
+    """``exp6_inert`` to 25 ms at the scene's dx, one run per variant (wall with compile; ``run_wall_s``
+    without the first interval's compile), each compared with ``fixed``."""
     from diffsph.host import api
     from diffsph.scenes.load import load_scene
 
     rows = {}
-    for mode in ("fixed", "adaptive"):
-        ov = EXP6 + (FIXED["exp6"] if mode == "fixed" else ADAPTIVE)
+    for mode in ("fixed",) + tuple(v for v in variants if v != "fixed"):
+        ov = EXP6 + EXP6_VARIANTS[mode]()
         cfg = load_scene("exp6_inert", ov)
         t0 = time.perf_counter()
         res = api.run(cfg, check=False)
@@ -151,16 +178,21 @@ def part_exp6():
         rows[mode] = row
         C.log(json.dumps({k: row.get(k) for k in ("mode", "steps", "wall_s", "p5_Pa", "T5_K",
                                                    "max_particle_temperature_K", "cfl_min", "cfl_max", "error")}))
-    f, a = rows["fixed"], rows["adaptive"]
-    cmp = dict(speedup=f["wall_s"] / a["wall_s"], steps_ratio=f["steps"] / max(1, a["steps"]))
-    for k in ("p5_Pa", "T5_K"):
-        if f.get(k) and a.get(k):
-            cmp[f"{k}_rel_diff"] = abs(a[k] - f[k]) / abs(f[k])
-    if f.get("max_particle_temperature_K") and a.get("max_particle_temperature_K"):
-        cmp["max_Td_diff_K"] = a["max_particle_temperature_K"] - f["max_particle_temperature_K"]
-    cmp["courant_band_ok"] = bool(a["cfl_min"] is not None and a["cfl_min"] >= 0.8 * a["cfl"]
-                                  and a["cfl_max"] <= a["cfl"] * (1 + 1e-12))
-    rows["compare"] = cmp
+    f = rows["fixed"]
+    compare = {}
+    for mode, a in rows.items():
+        if mode == "fixed":
+            continue
+        cmp = dict(speedup=f["wall_s"] / a["wall_s"], steps_ratio=f["steps"] / max(1, a["steps"]))
+        for k in ("p5_Pa", "T5_K"):
+            if f.get(k) and a.get(k):
+                cmp[f"{k}_rel_diff"] = abs(a[k] - f[k]) / abs(f[k])
+        if f.get("max_particle_temperature_K") and a.get("max_particle_temperature_K"):
+            cmp["max_Td_diff_K"] = a["max_particle_temperature_K"] - f["max_particle_temperature_K"]
+        cmp["courant_band_ok"] = bool(a["cfl_min"] is not None and a["cfl_min"] >= 0.8 * a["cfl"]
+                                      and a["cfl_max"] <= a["cfl"] * (1 + 1e-12))
+        compare[mode] = cmp
+    rows["compare"] = compare["adaptive"] if list(compare) == ["adaptive"] else compare
     return rows
 
 
@@ -172,7 +204,13 @@ def main(argv=None):
     ap.add_argument("--out", default=OUT)
     ap.add_argument("--adaptive-cfl", type=float, default=None,
                     help="the adaptive rows' cfl (cfl_limit 1.5x it; default 0.5 as in ADAPTIVE)")
+    ap.add_argument("--variants", default="fixed,adaptive",
+                    help=f"the diffsph variants, comma-separated: riemann {sorted(VARIANTS)}, exp6 {sorted(EXP6_VARIANTS)}")
     a = ap.parse_args(argv)
+    variants = tuple(v for v in a.variants.split(",") if v)
+    bad = [v for v in variants if v not in VARIANTS and v not in EXP6_VARIANTS]
+    if bad:
+        ap.error(f"--variants: unknown {bad}; choose from {sorted(VARIANTS)}")
     if a.adaptive_cfl is not None:
         ADAPTIVE[1:] = [f"numerics.cfl={a.adaptive_cfl!r}", f"numerics.cfl_limit={1.5 * a.adaptive_cfl!r}"]
     import jax
@@ -185,10 +223,10 @@ def main(argv=None):
         res.update({k: v for k, v in old.items() if k in ("riemann", "exp6", "fit")})
     parts = a.parts.split(",")
     if "riemann" in parts:
-        res["riemann"] = part_riemann(a.repeats, a.peers)
+        res["riemann"] = part_riemann(a.repeats, a.peers, tuple(v for v in variants if v in VARIANTS))
         C.write_json(res, a.out)
     if "exp6" in parts:
-        res["exp6"] = part_exp6()
+        res["exp6"] = part_exp6(tuple(v for v in variants if v in EXP6_VARIANTS))
         C.write_json(res, a.out)
     if "fit" in parts:
         import adaptive_dt_fit

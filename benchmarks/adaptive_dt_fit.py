@@ -17,7 +17,8 @@ Parts (``--parts``, all by default):
 
 The curve is SYNTHETIC (``fitting/README.md``). Writes ``benchmarks/results/adaptive_dt_fit.json``.
 
-Usage: ``python benchmarks/adaptive_dt_fit.py [--parts scan,eval] [--points 21] [--span 0.1]``
+Usage: ``python benchmarks/adaptive_dt_fit.py [--parts scan,eval] [--points 21] [--span 0.1]
+[--eval-variants fixed,adaptive,hancock_adaptive,hancock_fixed] [--set OVERRIDE ...] [--out FILE]``
 """
 from __future__ import annotations
 
@@ -34,6 +35,13 @@ CONFIG = os.path.join(C.ROOT, "fitting", "exp6.toml")
 OUT = os.path.join(C.HERE, "results", "adaptive_dt_fit.json")
 FIXED = ['numerics.dt_mode="fixed"', "numerics.cfl=0.2"]  # the fixed step of today's main (cfl 0.2 in the tube)
 ADAPTIVE = ['numerics.dt_mode="adaptive"', "numerics.cfl=0.5", "numerics.cfl_limit=0.75"]  # as adaptive_dt.py
+# the MUSCL-Hancock gas predictor (numerics.predictor; docs/design.md): adaptive at a measured Courant number of
+# 0.9, or the fixed a-priori step at twice today's cfl (measured up to ~0.8 in the tube)
+EVAL = {"fixed": FIXED, "adaptive": ADAPTIVE,
+        "hancock_adaptive": ['numerics.predictor="hancock"', 'numerics.dt_mode="adaptive"', "numerics.cfl=0.9",
+                             "numerics.cfl_limit=1.2"],
+        "hancock_fixed": ['numerics.predictor="hancock"', 'numerics.dt_mode="fixed"', "numerics.cfl=0.4",
+                          "numerics.cfl_limit=1.0"]}
 
 
 def _problem(schedule="held", scene_extra=(), cache=True):
@@ -80,7 +88,11 @@ def part_scan(points, span, schedules=("held", "free"), tag="", extra=()):
     out = {}
     for schedule in schedules:
         # "fixed": today's fixed step (cfl 0.2), the reference without any step-size change
-        prob, prep = _problem("held", FIXED) if schedule == "fixed" else _problem(schedule, ADAPTIVE + list(extra))
+        # "fixed_set": the fixed step with the --set overrides (e.g. the Hancock predictor at a larger cfl)
+        if schedule in ("fixed", "fixed_set"):
+            prob, prep = _problem("held", FIXED + (list(extra) if schedule == "fixed_set" else []))
+        else:
+            prob, prep = _problem(schedule, ADAPTIVE + list(extra))
         c2, T0 = (float(v) for v in prob.space.theta0[:2])
         _, Lf = _loss_fn(prob)
         T = T0 + np.linspace(-span / 2, span / 2, points)
@@ -89,20 +101,21 @@ def part_scan(points, span, schedules=("held", "free"), tag="", extra=()):
         wall = time.perf_counter() - t0
         e = prob.experiments[0]
         out[schedule + tag] = dict(T_ign=T.tolist(), loss=Lv, c2=c2, span_K=span, wall_s=wall, prepare_s=prep,
-                                   extra_overrides=list(extra) if schedule != "fixed" else [],
+                                   extra_overrides=list(extra) if schedule != "fixed" else [],  # noqa
                              history_steps=None if e.history.steps is None else int(e.history.steps.size),
                              **_smoothness(T, Lv))
         C.log(f"scan {schedule + tag}: {json.dumps({k: v for k, v in out[schedule + tag].items() if not isinstance(v, list)})}")
     return out
 
 
-def part_eval(repeats):
+def part_eval(repeats, variants=("fixed", "adaptive")):
     import jax
     import jax.numpy as jnp
     import numpy as np
 
     out = {}
-    for name, extra in (("fixed", FIXED), ("adaptive", ADAPTIVE)):
+    for name in ("fixed",) + tuple(v for v in variants if v != "fixed"):
+        extra = EVAL[name]
         prob, prep = _problem("held", extra, cache=False)
         e = prob.experiments[0]
         L, _ = _loss_fn(prob)
@@ -130,10 +143,12 @@ def part_eval(repeats):
                          prepare_s=prep, window_records=int(e.n_rec), window_steps=steps_window,
                          history_records=int(h.n), dt_mode=e.model.dt_mode)
         C.log(f"eval {name}: {json.dumps({k: v for k, v in out[name].items() if not isinstance(v, list)})}")
-    out["speedup_eval"] = out["fixed"]["eval_s"] / out["adaptive"]["eval_s"]
-    out["speedup_jacfwd"] = out["fixed"]["jacfwd_s"] / out["adaptive"]["jacfwd_s"]
-    out["speedup_history"] = out["fixed"]["history_wall_s"] / out["adaptive"]["history_wall_s"]
-    out["loss_rel_diff"] = abs(out["adaptive"]["loss"] - out["fixed"]["loss"]) / abs(out["fixed"]["loss"])
+    for name in [v for v in variants if v != "fixed"]:
+        sfx = "" if name == "adaptive" else f"_{name}"
+        out["speedup_eval" + sfx] = out["fixed"]["eval_s"] / out[name]["eval_s"]
+        out["speedup_jacfwd" + sfx] = out["fixed"]["jacfwd_s"] / out[name]["jacfwd_s"]
+        out["speedup_history" + sfx] = out["fixed"]["history_wall_s"] / out[name]["history_wall_s"]
+        out["loss_rel_diff" + sfx] = abs(out[name]["loss"] - out["fixed"]["loss"]) / abs(out["fixed"]["loss"])
     return out
 
 
@@ -143,9 +158,10 @@ def main(argv=None):
     ap.add_argument("--points", type=int, default=21)
     ap.add_argument("--span", type=float, default=0.1, help="T_ign span of the scan [K]")
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--schedules", default="held,free", help="scan: held, free and/or fixed (the fixed step)")
+    ap.add_argument("--schedules", default="held,free", help="scan: held, free, fixed (the fixed step) and/or fixed_set (fixed with --set)")
     ap.add_argument("--tag", default="", help="scan: suffix of the result keys (e.g. _fine for a second span)")
     ap.add_argument("--set", action="append", default=[], help="scan: scene overrides after the adaptive ones")
+    ap.add_argument("--eval-variants", default="fixed,adaptive", help=f"eval: of {sorted(EVAL)}")
     ap.add_argument("--out", default=OUT)
     a = ap.parse_args(argv)
     import jax
@@ -162,7 +178,7 @@ def main(argv=None):
     if "scan" in parts:
         res["scan"] = dict(res.get("scan", {}), **part_scan(a.points, a.span, a.schedules.split(","), a.tag, a.set))
     if "eval" in parts:
-        res["eval"] = part_eval(a.repeats)
+        res["eval"] = part_eval(a.repeats, tuple(a.eval_variants.split(",")))
     res["loadavg_after"] = C.loadavg()
     C.write_json(res, a.out)
     C.log(f"wrote {a.out}")

@@ -774,6 +774,78 @@ def _s8_section(W, pre):
 
 
 # ---------------------------------------------------------------------------------------------
+STEP_LABELS = {"fixed": "lagged, fixed cfl 0.3 (scene default)", "adaptive": "lagged, adaptive cfl 0.5",
+               "hancock_fixed": "Hancock, fixed cfl 2.0", "hancock_mc_fixed": "Hancock + MC, fixed cfl 2.0",
+               "hancock_adaptive": "Hancock, adaptive cfl 0.9", "hancock_mc_adaptive": "Hancock + MC, adaptive cfl 0.9"}
+
+
+def section_step(repo_results):
+    """The time step and the gas predictor against PyClaw, side by side in one run
+    (``benchmarks/adaptive_dt.py``: results/hancock_riemann.json, results/hancock_exp6.json); not re-run by
+    ``run.py``: its own command is named."""
+    R = load(os.path.join(repo_results, "hancock_riemann.json"))
+    E = load(os.path.join(repo_results, "hancock_exp6.json"))
+    if R is None and E is None:
+        return []
+    md = ["## 7. Time step and gas predictor against PyClaw", ""]
+    if R is not None:
+        rr = R["riemann"]
+        md += [f"`{R.get('command')}` at {R.get('date')} (load average before {R.get('loadavg_before')}; not re-run "
+               "by `run.py`). diffsph rows: a warm-up, then the median of the repeats; PyClaw Roe/MC in the same "
+               "process run, `Controller.run()` only. Settings of each variant: `VARIANTS` in "
+               "`benchmarks/adaptive_dt.py`; the Hancock predictor: docs/design.md, \"The predictor\".", ""]
+        rows = []
+        for r in rr["rows"] + [dict(x, mode="pyclaw") for x in rr.get("pyclaw", []) if isinstance(rr.get("pyclaw"), list)]:
+            rid = f"step-{r['problem']}-{r['mode']}-n{r['n']}"
+            rows.append([anchor(rid), r["problem"], r["n"], "PyClaw Roe/MC" if r["mode"] == "pyclaw" else
+                         STEP_LABELS.get(r["mode"], r["mode"]), r.get("steps"), f3(r.get("wall_s")),
+                         f3(r.get("l1_density")), f3(r.get("T2_err")), f3(r.get("blip"))])
+        md.append(table(["id", "problem", "n", "variant", "steps", "wall s", "density L1", "T2 err", "contact blip"], rows))
+        md += ["", "Time to PyClaw's error: diffsph's wall time at PyClaw's density L1 (log-log interpolation along "
+               "each variant's rows) over PyClaw's wall time (< 1: diffsph faster at equal error; blank: PyClaw's L1 "
+               "outside that variant's range).", ""]
+        tt = rr.get("time_to_equal_error") or []
+        modes = [m for m in STEP_LABELS if any(f"{m}_over_pyclaw" in e for e in tt)]
+        trows = []
+        for e in tt:
+            trows.append([anchor(f"step-equal-error-{e['problem']}-n{e['pyclaw_n']}"), e["problem"], e["pyclaw_n"],
+                          f3(e["pyclaw_l1"]), f3(e["pyclaw_wall_s"])] +
+                         [f3(e.get(f"{m}_over_pyclaw")) for m in modes])
+        md.append(table(["id", "problem", "PyClaw n", "PyClaw L1", "PyClaw wall s"] + [STEP_LABELS[m] for m in modes], trows))
+        md.append("")
+    if E is not None and E.get("exp6"):
+        ex = E["exp6"]
+        md += [f"`exp6_inert` to 25 ms at the scene's dx (4 mm): `{E.get('command')}` at {E.get('date')} (one run "
+               "each; wall includes compilation).", ""]
+        erows = []
+        for k, r in ex.items():
+            if k == "compare":
+                continue
+            c = ex["compare"].get(k, {}) if isinstance(ex.get("compare"), dict) else {}
+            erows.append([anchor(f"step-exp6_inert-{k}"), STEP_LABELS.get(k, k), r["steps"], f3(r["wall_s"]),
+                          f3(c.get("speedup")) if c else "1", f3(r.get("cfl_min")), f3(r.get("cfl_max")),
+                          f3(r.get("p5_Pa")), f3(r.get("T5_K")), f3(r.get("max_particle_temperature_K"), ".6g"),
+                          f3(c.get("max_Td_diff_K")) if c else "0"])
+        md.append(table(["id", "variant", "steps", "wall s", "speed-up", "Courant min", "Courant max", "p5 Pa",
+                         "T5 K", "max T_d K", "max T_d - fixed K"], erows))
+        md.append("")
+    return md
+
+
+def step_key_figures(repo_results):
+    R = load(os.path.join(repo_results, "hancock_riemann.json"))
+    if R is None:
+        return []
+    out = []
+    for e in R["riemann"].get("time_to_equal_error") or []:
+        parts = [f"{STEP_LABELS[m]} {f3(e[f'{m}_over_pyclaw'])}x" for m in ("fixed", "hancock_fixed", "hancock_mc_fixed")
+                 if e.get(f"{m}_over_pyclaw") is not None]
+        if parts:
+            out.append(f"{e['problem']}: wall time to PyClaw Roe/MC's density L1 at {e['pyclaw_n']} cells, over "
+                       f"PyClaw's: " + ", ".join(parts) + f" ([§7](#step-equal-error-{e['problem']}-n{e['pyclaw_n']}))")
+    return out
+
+
 def key_figures(P, peers, S, G):
     """Headline numbers, each linked to its row."""
     out = []
@@ -879,6 +951,7 @@ def write_report(outdir, meta, data, runs):
             return [f"## {title}", "", f"**Could not render this section:** `{type(e).__name__}: {e}`", ""]
 
     kf = guard("Key figures", key_figures, P, peers, S, G)
+    kf = (kf or []) + (guard("Key figures (time step)", step_key_figures, repo_results) or [])
     if kf:
         md += ["## Key figures", ""] + [f"- {x}" for x in kf] + [""]
     body = []
@@ -888,6 +961,7 @@ def write_report(outdir, meta, data, runs):
     body += guard("4. Grids across devices", section_grid, G, gc)
     body += guard("5. Fitting", section_fit, resdir, repo_results, fitc)
     body += guard("6. Two-phase verification", section_verify, *data.get("verify", (None, False)))
+    body += guard("7. Time step and gas predictor against PyClaw", section_step, repo_results)
     body += ["## Reproduce", "", "```bash", "pip install -e '.[bench]'   # plus the peers: see benchmarks/peers/README.md",
              "python benchmarks/run.py          # full (this file)", "python benchmarks/run.py --quick  # smoke check",
              "```", ""]

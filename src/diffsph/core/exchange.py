@@ -181,6 +181,7 @@ def exchange_step(state, gh: Gas, dh: Dust, geom, cg: CloudGeom, r, params, mode
     vbar_g, vbar_d = 0.5 * (g.v + vg_new), 0.5 * (d.v + vd_new)
     # energy rates: gas pair work, drag dissipation of each pair, heat exchange
     heat_g = scheme.heating(r, vbar_g, gm, bc, x0, x1)
+    heat_pairs = heat_g
     diss = -cg.w * Idot[:, None] * (vbar_d[:, None] - vbar_g[cg.idx])  # (M, W) >= 0 for opposing drag
     if dm.drag_heating == "gas":
         heat_g = heat_g + jnp.zeros_like(g.x).at[cg.idx].add(diss)
@@ -194,6 +195,8 @@ def exchange_step(state, gh: Gas, dh: Dust, geom, cg: CloudGeom, r, params, mode
         heat_d = heat_d + _collision_heat(Sc, vbar_d, model)
     laws = dm.laws
     new_mem_rates = (ag, heat_g / g.m, ad, safe_div(heat_d, d.m * c_mid))
+    # the Hancock predictor's source terms: what the exchange (not the pair forces) gave the gas
+    src = (-scatter(Idot) / g.m, (heat_g - heat_pairs) / g.m) if state.mem.sa is not None else (None, None)
     heat_g, heat_d = dt * heat_g, dt * heat_d
     u_new = g.u + heat_g / g.m
     # m = 0: temperature frozen. T(e(T) + q) is a long element-wise chain (Newton on two Shomate
@@ -244,7 +247,7 @@ def exchange_step(state, gh: Gas, dh: Dust, geom, cg: CloudGeom, r, params, mode
     new_dust = jax.tree.map(lambda a: a[perm], Dust(xd_new, vd_new, T_new, m_d, d.m0, g_new, d.pid))
     vf = r.vface if gm.scheme == "gsph" else None
     ag_, dug_, ad_, dTd_ = new_mem_rates
-    new_mem = Memory(ag_, dug_, ad_[perm], dTd_[perm], vf)
+    new_mem = Memory(ag_, dug_, ad_[perm], dTd_[perm], vf, None, *src)
     fin = jnp.isfinite(xd_new) & jnp.isfinite(vd_new) & jnp.isfinite(T_new) & jnp.isfinite(m_d)
     code = jnp.where(jnp.all(fin), 0, 1)
     # burnt-out parcels (m = 0) exchange nothing: their windows and stencils need not cover the kernel

@@ -103,15 +103,19 @@ def step(state: State, params, model, dt=None) -> State:
     g, mem = state.gas, state.mem
     bc, x0, x1 = model.bc, model.x_min, model.x_max
     half = 0.5 * dt
-    gh = scheme.half_state(g, mem, model, half)
-    dh = None
+    gh = scheme.half_state(g, mem, model, half)  # the pair rates' state (Hancock predictor: the step's start)
+    dh = gc = None
     if state.dust is not None:
         d = state.dust
         dh = d._replace(x=d.x + half * d.v, v=d.v + half * mem.ad, T=d.T + half * mem.dTd)
-    geom = scheme.geometry(gh.x, gm, bc, x0, x1, gh.xf)
-    half_state = state._replace(gas=gh, dust=dh)
+        # the phases couple at the predicted mid-point state, whichever predictor the pair states use
+        gc = scheme.half_state(g, mem, model, half, coupling=True) if gm.predictor == "hancock" else gh
+    gx = gh if gc is None else gc
+    geom = scheme.geometry(gx.x, gm, bc, x0, x1, gx.xf)
+    half_state = state._replace(gas=gx, dust=dh)
     theta, cg = _gas_theta(half_state, model, geom)
-    r = scheme.rates(gh, theta, geom, model, state.t)
+    src = None if mem.sa is None else (mem.sa, mem.su)
+    r = scheme.rates(gh, theta, geom, model, state.t, half, src)
 
     vf = r.vface if gm.scheme == "gsph" else None
     if state.dust is None:
@@ -125,7 +129,7 @@ def step(state: State, params, model, dt=None) -> State:
         new_mem = Memory(r.F / g.m, heat / g.m, None, None, vf)
         dcode = jnp.zeros((), jnp.int32)
     else:
-        new_gas, new_dust, new_mem, dcode = exchange_step(state, gh, dh, geom, cg, r, params, model, dt)
+        new_gas, new_dust, new_mem, dcode = exchange_step(state, gc, dh, geom, cg, r, params, model, dt)
     new_mem = new_mem._replace(rate=jnp.max(r.cfl_rate))
     code, index, cfl = _flags(new_gas, geom, r, model, dt)
     err = record_error(state.err, code | dcode, state.step, state.t, index, cfl)
@@ -137,7 +141,8 @@ def initial_memory(state: State, params, model) -> State:
     m0 = dataclasses.replace(model, dt=0.0)
     z = jnp.zeros_like(state.gas.x)
     zd = None if state.dust is None else jnp.zeros_like(state.dust.x)
-    s = state._replace(mem=Memory(z, z, zd, zd, None if state.gas.xf is None else z, jnp.zeros((), z.dtype)))
+    src = (z, z) if state.mem.sa is not None else (None, None)
+    s = state._replace(mem=Memory(z, z, zd, zd, None if state.gas.xf is None else z, jnp.zeros((), z.dtype), *src))
     out = step(s, params, m0)
     return state._replace(mem=out.mem)
 

@@ -35,6 +35,8 @@ class GasModel:
     av_switch: bool
     scheme: str = "gsph"  # gsph (Riemann-solver SPH) | av (artificial viscosity + conduction)
     second_order: bool = True
+    limiter: str = "vanleer"  # gsph MUSCL slope limiter (core.gas.gsph.LIMITERS)
+    predictor: str = "lagged"  # gsph mid-point predictor: lagged rates | hancock (core.gas.gsph, PREDICTORS)
 
     @property
     def cv(self) -> float:

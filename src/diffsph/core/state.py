@@ -41,6 +41,11 @@ class Memory(NamedTuple):
     # the largest signal rate of the last step's mid-point, max_a v_sig,a / (spacing) [1/s] (a scalar of the
     # gas dtype): the measured Courant number of a step is dt * rate; the adaptive step is chosen from it
     rate: Optional[jnp.ndarray] = None
+    # the Hancock predictor with a particle phase (numerics.predictor = "hancock"): the gas acceleration
+    # [m/s^2] and du/dt [W/kg] the phase exchange gave in the last step (the source terms its face states
+    # are moved with); None otherwise
+    sa: Optional[jnp.ndarray] = None
+    su: Optional[jnp.ndarray] = None
 
 
 class Err(NamedTuple):

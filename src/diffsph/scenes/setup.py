@@ -41,7 +41,7 @@ def gas_model(cfg, x, bc) -> GasModel:
     if len(x) <= K + 1:
         raise ConfigError(f"numerics: {len(x)} particles are too few for a stencil of {K} neighbours per side")
     return GasModel(cfg["gas"]["gamma"], cfg["gas"]["R"], n["kernel"], n["eta"], K, n["alpha"], n["beta"],
-                    n["alpha_u"], n["av_switch"], n["scheme"], n["second_order"])
+                    n["alpha_u"], n["av_switch"], n["scheme"], n["second_order"], n["limiter"], n["predictor"])
 
 
 #: the most steps a run can take: the step counter of ``State`` is an int32
@@ -123,9 +123,14 @@ def gas_state(x, xf, rho, vel, u, theta, gm, bc, x_min, x_max, dtype):
 
 def assemble(cfg, g: Gas, dust, params, model: Model, **meta_extra) -> Setup:
     """The initial State (zero predictor memory, no error) and the Setup's metadata."""
+    if model.gas.predictor == "hancock":
+        if model.gas.scheme != "gsph":
+            raise ConfigError("numerics.predictor = 'hancock' needs numerics.scheme = 'gsph' (it moves the Riemann "
+                              "solver's reconstructed pair states)")
     zeros = jnp.zeros_like(g.x)
     zd = None if dust is None else jnp.zeros_like(dust.x)
-    mem = Memory(zeros, zeros, zd, zd, None if g.xf is None else zeros, jnp.zeros((), g.x.dtype))
+    src = (zeros, zeros) if (dust is not None and model.gas.predictor == "hancock") else (None, None)
+    mem = Memory(zeros, zeros, zd, zd, None if g.xf is None else zeros, jnp.zeros((), g.x.dtype), *src)
     # the clock is float64 in every precision: summing dt in float32 drifts by 3e-4 over 7e4 steps
     state = State(jnp.zeros((), jnp.float64), jnp.zeros((), jnp.int32), g, dust, mem, no_error(jnp.float64))
     meta = dict(

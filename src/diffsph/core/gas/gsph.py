@@ -16,8 +16,17 @@ light particle at a strong contact slides through its cell and collapses onto it
 (measured on ``strong``: ~110 steps), because the gap to an expanding heavy neighbour is split
 half-half instead of by the flow.
 
-Pair states: primitive (rho, v, p) reconstructed from the cell centre to the face with van Leer
-limited slopes (van Leer 1979), first order where a reconstructed state would be unphysical.
+Pair states: primitive (rho, v, p) reconstructed from the cell centre to the face with limited slopes
+(``numerics.limiter``, :data:`LIMITERS`: van Leer 1979, the default; MC, monotonised central; minmod;
+generalised minmod with theta = 1.5), first order where a reconstructed state would be unphysical.
+With the Hancock predictor (``hancock`` = dt/2; ``numerics.predictor = "hancock"``) the rates are taken at
+the step's start and each cell's face states are moved dt/2 along the Lagrangian primitive equations
+with the cell's own slopes s_q (MUSCL-Hancock, e.g. Toro 2009 ch. 14, in the Lagrangian frame):
+
+    rho_f -= dt/2 rho s_v,    v_f += dt/2 (-s_p / rho + a_src),    p_f += dt/2 (-gamma p s_v + (gamma-1) rho q_src)
+
+where ``src`` = (a_src, q_src) are the last step's exchange acceleration [m/s^2] and heating [W/kg] of a
+particle phase (zero without one). Stable to a measured Courant number past 1 (docs/design.md).
 Interface solver: Dukowicz (1985) two-shock approximation, acoustic impedances corrected for shock
 strength, Z = rho (c + Gamma max(0, -dv)), Gamma = (gamma+1)/2, iterated a fixed three times
 (differentiable, no data-dependent loops):
@@ -79,6 +88,26 @@ def _vanleer(dl, dr):
     return jnp.where(ok, 2.0 * prod / jnp.where(ok, dl + dr, 1.0), 0.0)
 
 
+def _mc(dl, dr):
+    ok = dl * dr > 0
+    s = jnp.minimum(jnp.minimum(2.0 * jnp.abs(dl), 2.0 * jnp.abs(dr)), 0.5 * jnp.abs(dl + dr))
+    return jnp.where(ok, jnp.sign(dl) * s, 0.0)
+
+
+def _minmod(dl, dr):
+    ok = dl * dr > 0
+    return jnp.where(ok, jnp.sign(dl) * jnp.minimum(jnp.abs(dl), jnp.abs(dr)), 0.0)
+
+
+def _gminmod15(dl, dr):
+    ok = dl * dr > 0
+    s = jnp.minimum(jnp.minimum(1.5 * jnp.abs(dl), 1.5 * jnp.abs(dr)), 0.5 * jnp.abs(dl + dr))
+    return jnp.where(ok, jnp.sign(dl) * s, 0.0)
+
+
+LIMITERS = {"vanleer": _vanleer, "mc": _mc, "minmod": _minmod, "gminmod15": _gminmod15}
+
+
 def interface_solver(rL, vL, pL, cL, rR, vR, pR, cR, gamma, iters=3):
     G = 0.5 * (gamma + 1.0)
     ZL, ZR = rL * cL, rR * cR
@@ -91,7 +120,8 @@ def interface_solver(rL, vL, pL, cL, rR, vR, pR, cR, gamma, iters=3):
     return jnp.maximum(ps, 0.0), vs, jnp.maximum(ZL / rL, ZR / rR)
 
 
-def rates(xf, v, u, m, theta, gm, bc, x_min, x_max, second_order=True, probe=None) -> GSPHRates:
+def rates(xf, v, u, m, theta, gm, bc, x_min, x_max, second_order=True, probe=None, limiter="vanleer",
+          hancock=None, src=None) -> GSPHRates:
     """Pair forces, work and face velocities (module docstring). ``probe``: a traced scalar that is the
     same for every member of a ``vmap`` batch over parameters (the integrator passes the time t); it
     keeps :func:`diffsph.core.materialise.materialised`'s predicate unbatched there (default: the left pair
@@ -101,6 +131,9 @@ def rates(xf, v, u, m, theta, gm, bc, x_min, x_max, second_order=True, probe=Non
     xc, Vp, fp = centres_volumes(xf, G, bc, x_min, x_max)  # padded centres/volumes (N+2G,)
     P = lambda q, kind="s": bnd.pad(q, G, bc, kind, x_min, x_max)
     mp, up, vp, thp = P(m), P(u), P(v, "v"), P(theta)
+    sap = sup = None
+    if src is not None:  # Hancock with a particle phase: the exchange's own rates move the face states too
+        sap, sup = P(src[0], "v"), P(src[1])
     rp = mp / (Vp * thp)
     pp = (gamma - 1.0) * rp * up
     i0, i1 = G - 1, G + N
@@ -108,12 +141,12 @@ def rates(xf, v, u, m, theta, gm, bc, x_min, x_max, second_order=True, probe=Non
     def states(a):
         """MUSCL pair states at the N + 1 faces (between padded cells i, i+1, i = G-1 .. G+N-1; face
         i+1 in fp): (rho, v, p, c) left and right."""
-        rp, vp, pp, xc, fp = a
+        rp, vp, pp, xc, fp, hh, sap, sup = a
         d = xc[1:] - xc[:-1]
 
         def slopes(q):
             dq = (q[1:] - q[:-1]) / d
-            s = _vanleer(dq[:-1], dq[1:])
+            s = LIMITERS[limiter](dq[:-1], dq[1:])
             z = jnp.zeros(1, q.dtype)
             return jnp.concatenate([z, s, z])
 
@@ -129,9 +162,23 @@ def rates(xf, v, u, m, theta, gm, bc, x_min, x_max, second_order=True, probe=Non
         rL, rR = r0L + sr[i0:i1] * hL, r0R - sr[i0 + 1 : i1 + 1] * hR
         pL, pR = p0L + sp[i0:i1] * hL, p0R - sp[i0 + 1 : i1 + 1] * hR
         vL, vR = vp[i0:i1] + sv[i0:i1] * hL, vp[i0 + 1 : i1 + 1] - sv[i0 + 1 : i1 + 1] * hR
+        if hancock is not None:
+            # MUSCL-Hancock: each cell's face states moved dt/2 along the Lagrangian primitive equations
+            # with the cell's own slopes: Drho/Dt = -rho dv/dx, Dv/Dt = -(1/rho) dp/dx, Dp/Dt = -gamma p dv/dx
+            dr = -hh * rp * sv
+            dv = -hh * sp / rp
+            dpp = -hh * gamma * pp * sv
+            if sap is not None:
+                dv = dv + hh * sap
+                dpp = dpp + hh * (gamma - 1.0) * rp * sup
+            rL, rR = rL + dr[i0:i1], rR + dr[i0 + 1 : i1 + 1]
+            vL, vR = vL + dv[i0:i1], vR + dv[i0 + 1 : i1 + 1]
+            pL, pR = pL + dpp[i0:i1], pR + dpp[i0 + 1 : i1 + 1]
         okr = (rL > 0) & (rR > 0) & (pL > 0) & (pR > 0)
         rL, rR = jnp.where(okr, rL, r0L), jnp.where(okr, rR, r0R)
         pL, pR = jnp.where(okr, pL, p0L), jnp.where(okr, pR, p0R)
+        if hancock is not None:
+            vL, vR = jnp.where(okr, vL, vp[i0:i1]), jnp.where(okr, vR, vp[i0 + 1 : i1 + 1])
         cL = jnp.sqrt(gamma * jnp.abs(pL / rL))
         cR = jnp.sqrt(gamma * jnp.abs(pR / rR))
         return rL, vL, pL, cL, rR, vR, pR, cR
@@ -143,7 +190,8 @@ def rates(xf, v, u, m, theta, gm, bc, x_min, x_max, second_order=True, probe=Non
     # around both, the duplication moved inside it (one JVP of the coupled exp6 residual at dx = 8 mm,
     # single calls: 5.6 s with one boundary around both, 4.6 s with the solver's alone, 3.8 s with two)
     probe = rp[G] if probe is None else probe
-    pair = materialised(states, (rp, vp, pp, xc, fp), probe)
+    hh = jnp.zeros((), rp.dtype) if hancock is None else jnp.asarray(hancock, rp.dtype)
+    pair = materialised(states, (rp, vp, pp, xc, fp, hh, sap, sup), probe)
     ps, vs, zs = materialised(lambda a: interface_solver(*a, gamma), pair, probe)
     th = 0.5 * (thp[i0:i1] + thp[i0 + 1 : i1 + 1])
     f = th * ps

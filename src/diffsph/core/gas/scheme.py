@@ -34,9 +34,13 @@ def geometry(x, gm, bc, x_min, x_max, xf=None) -> GasGeom:
     return av.geometry(x, gm, bc, x_min, x_max)
 
 
-def half_state(g: Gas, mem: Memory, model, half) -> Gas:
-    """Predicted mid-point gas state (positions from faces for gsph)."""
+def half_state(g: Gas, mem: Memory, model, half, coupling=False) -> Gas:
+    """Predicted mid-point gas state (positions from faces for gsph), moved dt/2 with the last step's rates.
+    With the Hancock predictor the pair rates start from ``g`` itself (their face states are moved inside
+    gsph.rates); ``coupling=True`` asks for the predicted state all the same (the phases couple there)."""
     gm = model.gas
+    if gm.scheme == "gsph" and gm.predictor == "hancock" and not coupling:
+        return g  # the face states are moved to the mid-point inside gsph.rates
     if gm.scheme == "gsph":
         xf = g.xf + half * mem.vf
         xc, _, _ = gsph.centres_volumes(xf, gm.K + 1, model.bc, model.x_min, model.x_max)
@@ -46,12 +50,14 @@ def half_state(g: Gas, mem: Memory, model, half) -> Gas:
     return Gas(x, g.v + half * mem.ag, g.u + half * mem.dug, g.m, xf)
 
 
-def rates(gh: Gas, theta, geom, model, probe=None):
-    """Pair rates at the state ``gh`` with gas void fraction ``theta`` (``probe``: see gsph.rates)."""
+def rates(gh: Gas, theta, geom, model, probe=None, half=0.0, src=None):
+    """Pair rates at the state ``gh`` with gas void fraction ``theta`` (``probe``: see gsph.rates; ``half``:
+    dt/2, and ``src``: the last step's exchange sources (acceleration, du/dt), used by the Hancock
+    predictor)."""
     gm = model.gas
     if gm.scheme == "gsph":
         return gsph.rates(gh.xf, gh.v, gh.u, gh.m, theta, gm, model.bc, model.x_min, model.x_max, gm.second_order,
-                          probe)
+                          probe, gm.limiter, half if gm.predictor == "hancock" else None, src)
     return av.rates(gh.x, gh.v, gh.u, gh.m, theta, geom, gm, model.bc, model.x_min, model.x_max)
 
 
