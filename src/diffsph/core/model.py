@@ -36,7 +36,7 @@ class GasModel:
     scheme: str = "gsph"  # gsph (Riemann-solver SPH) | av (artificial viscosity + conduction)
     second_order: bool = True
     limiter: str = "vanleer"  # gsph MUSCL slope limiter (core.gas.gsph.LIMITERS)
-    predictor: str = "lagged"  # gsph mid-point predictor: lagged rates | hancock (core.gas.gsph, PREDICTORS)
+    predictor: str = "lagged"  # gsph mid-point predictor (core.gas.scheme.PREDICTORS)
 
     @property
     def cv(self) -> float:

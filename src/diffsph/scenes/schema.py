@@ -16,6 +16,8 @@ from dataclasses import dataclass
 from typing import Any, Callable
 
 from ..burn.rates import MASS_EXCHANGE, OH_TEMPERATURES, PARAM_UNITS, BurnParams
+from ..core.gas.gsph import LIMITERS
+from ..core.gas.scheme import PREDICTORS
 from ..physics.thermo import THERMO_LAWS
 
 _BURN_DOC = {"K": "K&V burn constant", "c2": "O&H pre-factor", "Ea2": "O&H activation energy",
@@ -210,13 +212,13 @@ SCHEMA: dict[str, dict[str, Field]] = {
                         choices=("gsph", "av")),
         "second_order": Field("bool", True, "gsph: MUSCL reconstruction of the pair states (limiter: numerics.limiter)"),
         "limiter": Field("str", "vanleer", "gsph: MUSCL slope limiter of the pair states (core.gas.gsph.LIMITERS)",
-                         choices=("vanleer", "mc", "minmod", "gminmod15")),
+                         choices=tuple(LIMITERS)),
         "predictor": Field("str", "lagged", "gsph: how the step's mid-point pair states are predicted: 'lagged' (the "
                            "state moved dt/2 with the previous step's rates) or 'hancock' (the reconstructed face "
                            "states moved dt/2 along the Lagrangian equations with their own slopes, MUSCL-Hancock; "
                            "stable to a measured Courant number past 1 where 'lagged' stops near 0.5; a particle "
                            "phase still couples at the lagged mid-point state: docs/design.md)",
-                           choices=("lagged", "hancock")),
+                           choices=PREDICTORS),
         "kernel": Field("str", "cubic", "SPH kernel", choices=("cubic", "quintic")),
         "eta": Field("float", 1.2, "h = eta * local particle spacing", pos),
         "stencil": Field("int", 0, "neighbours per side K (0 = automatic from kernel support)", nonneg),

@@ -20,7 +20,11 @@ from ..state import Gas, Memory
 from . import av, gsph
 from .av import GasGeom, primitives
 
-__all__ = ["GasGeom", "primitives", "geometry", "half_state", "rates", "heating", "move"]
+__all__ = ["GasGeom", "primitives", "geometry", "half_state", "rates", "heating", "move", "PREDICTORS"]
+
+#: how a gsph step predicts its mid-point pair states (``numerics.predictor``): with the last step's rates, or
+#: MUSCL-Hancock (the face states moved dt/2 with their own slopes inside :func:`gsph.rates`)
+PREDICTORS = ("lagged", "hancock")
 
 
 def geometry(x, gm, bc, x_min, x_max, xf=None) -> GasGeom:
