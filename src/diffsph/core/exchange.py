@@ -196,7 +196,7 @@ def exchange_step(state, gh: Gas, dh: Dust, geom, cg: CloudGeom, r, params, mode
     laws = dm.laws
     new_mem_rates = (ag, heat_g / g.m, ad, safe_div(heat_d, d.m * c_mid))
     # the Hancock predictor's source terms: what the exchange (not the pair forces) gave the gas
-    src = (-scatter(Idot) / g.m, (heat_g - heat_pairs) / g.m) if state.mem.sa is not None else (None, None)
+    src = (-scatter(Idot) / g.m, (heat_g - heat_pairs) / g.m) if gm.predictor == "hancock" else (None, None)
     heat_g, heat_d = dt * heat_g, dt * heat_d
     u_new = g.u + heat_g / g.m
     # m = 0: temperature frozen. T(e(T) + q) is a long element-wise chain (Newton on two Shomate

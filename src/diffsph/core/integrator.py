@@ -79,6 +79,11 @@ def _gas_theta(state, model, geom):
     return 1.0 - cg.theta_d_gas, cg
 
 
+def _exchange_sources(model, state) -> bool:
+    """Does the step carry the exchange's source terms for the Hancock predictor (``Memory.sa``/``su``)?"""
+    return model.gas.predictor == "hancock" and state.dust is not None
+
+
 def _flags(new_gas: Gas, geom, rates, model, dt):
     N = new_gas.x.shape[0]
     fin = jnp.isfinite(new_gas.x) & jnp.isfinite(new_gas.v) & jnp.isfinite(new_gas.u)
@@ -114,7 +119,7 @@ def step(state: State, params, model, dt=None) -> State:
     geom = scheme.geometry(gx.x, gm, bc, x0, x1, gx.xf)
     half_state = state._replace(gas=gx, dust=dh)
     theta, cg = _gas_theta(half_state, model, geom)
-    src = None if mem.sa is None else (mem.sa, mem.su)
+    src = (mem.sa, mem.su) if _exchange_sources(model, state) else None
     r = scheme.rates(gh, theta, geom, model, state.t, half, src)
 
     vf = r.vface if gm.scheme == "gsph" else None
@@ -141,7 +146,7 @@ def initial_memory(state: State, params, model) -> State:
     m0 = dataclasses.replace(model, dt=0.0)
     z = jnp.zeros_like(state.gas.x)
     zd = None if state.dust is None else jnp.zeros_like(state.dust.x)
-    src = (z, z) if state.mem.sa is not None else (None, None)
+    src = (z, z) if _exchange_sources(model, state) else (None, None)
     s = state._replace(mem=Memory(z, z, zd, zd, None if state.gas.xf is None else z, jnp.zeros((), z.dtype), *src))
     out = step(s, params, m0)
     return state._replace(mem=out.mem)
