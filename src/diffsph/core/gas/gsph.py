@@ -41,6 +41,7 @@ tubes, and no sonic-point problem (the Riemann problem is solved in the Lagrangi
 """
 from __future__ import annotations
 
+from functools import partial
 from typing import NamedTuple
 
 import jax.numpy as jnp
@@ -88,9 +89,10 @@ def _vanleer(dl, dr):
     return jnp.where(ok, 2.0 * prod / jnp.where(ok, dl + dr, 1.0), 0.0)
 
 
-def _mc(dl, dr):
+def _gminmod(theta, dl, dr):
+    """Generalised minmod: minmod(theta dl, (dl + dr)/2, theta dr); theta = 2 is MC (monotonised central)."""
     ok = dl * dr > 0
-    s = jnp.minimum(jnp.minimum(2.0 * jnp.abs(dl), 2.0 * jnp.abs(dr)), 0.5 * jnp.abs(dl + dr))
+    s = jnp.minimum(jnp.minimum(theta * jnp.abs(dl), theta * jnp.abs(dr)), 0.5 * jnp.abs(dl + dr))
     return jnp.where(ok, jnp.sign(dl) * s, 0.0)
 
 
@@ -99,13 +101,7 @@ def _minmod(dl, dr):
     return jnp.where(ok, jnp.sign(dl) * jnp.minimum(jnp.abs(dl), jnp.abs(dr)), 0.0)
 
 
-def _gminmod15(dl, dr):
-    ok = dl * dr > 0
-    s = jnp.minimum(jnp.minimum(1.5 * jnp.abs(dl), 1.5 * jnp.abs(dr)), 0.5 * jnp.abs(dl + dr))
-    return jnp.where(ok, jnp.sign(dl) * s, 0.0)
-
-
-LIMITERS = {"vanleer": _vanleer, "mc": _mc, "minmod": _minmod, "gminmod15": _gminmod15}
+LIMITERS = {"vanleer": _vanleer, "mc": partial(_gminmod, 2.0), "minmod": _minmod, "gminmod15": partial(_gminmod, 1.5)}
 
 
 def interface_solver(rL, vL, pL, cL, rR, vR, pR, cR, gamma, iters=3):
