@@ -14,11 +14,19 @@ residual and its central-difference batch (the polish's Jacobian and the stoppin
 ``time model = calls x per-call + compiles`` from the warm run's counts, to show what a stage spends on
 compilation and what on evaluations.
 
+Part ``ab`` is an A/B of the cold run against the same run with the environment ``--ab-env`` (e.g.
+``DIFFSPH_LOOP_THREADS=1``: the coupled runs of a finite-difference batch one after another instead of on
+two threads), ``--rounds`` alternations, each run with its own empty cache; it records every run's fit
+and stage times and the medians and ratio of each side (side by side in one run: these machines are shared
+and noisy).
+
 Writes ``results/main_job.json`` (``--config`` another fit config, ``--tag`` a suffix). The curves are
 synthetic (fitting/README.md).
 
     python benchmarks/main_job.py                  # ~10-20 min on 2 shared cores
     python benchmarks/main_job.py --parts cli
+    python benchmarks/main_job.py --parts ab --ab-env DIFFSPH_LOOP_THREADS=1 --rounds 3 \
+        --set 'uncertainty.profile="never"' --tag threads_ab
 """
 from __future__ import annotations
 
@@ -62,6 +70,35 @@ def part_cli(C, config, extra, cache):
               f"inert {row.get('inert_wall_s', float('nan')):.1f} s, {row.get('reason')} "
               f"(converged {row.get('converged')})")
     return out
+
+
+def part_ab(C, config, extra, env_b: dict, rounds: int):
+    rows = []
+    for i in range(rounds):
+        for side, env in (("a", {}), ("b", env_b)):
+            with tempfile.TemporaryDirectory() as cache:
+                args = ["-m", "diffsph", "fit", config, "--json", "--no-progress"] + sum((["--set", s] for s in extra), [])
+                rc, so, se, wall = C.run_python(args, env_extra=dict(env, DIFFSPH_CACHE=cache))
+            row = dict(side=side, round=i, env=env, rc=rc, process_wall_s=wall, loadavg=C.loadavg())
+            if rc == 0:
+                row.update(_summary(json.loads(so)))
+            else:
+                row["stderr_tail"] = C.last_lines(se)
+            rows.append(row)
+            C.log(f"ab {side}{i}: rc {rc}, fit {row.get('fit_wall_s', float('nan')):.1f} s, coupled stage "
+                  f"{(row.get('stages') or {}).get('coupled', {}).get('wall_s', float('nan')):.1f} s")
+
+    def med(side, get):
+        v = [get(r) for r in rows if r["side"] == side and r["rc"] == 0]
+        return statistics.median(v) if v else None
+
+    summ = {}
+    for name, get in (("fit_wall_s", lambda r: r["fit_wall_s"]),
+                      ("coupled_stage_s", lambda r: r["stages"]["coupled"]["wall_s"]),
+                      ("frozen_stage_s", lambda r: r["stages"]["frozen"]["wall_s"])):
+        a, b = med("a", get), med("b", get)
+        summ[name] = dict(a_median=a, b_median=b, a_over_b=(a / b) if a and b else None)
+    return dict(env_a={}, env_b=env_b, rounds=rounds, rows=rows, medians=summ)
 
 
 def part_parts(C, config, extra, counts):
@@ -116,13 +153,19 @@ def main(argv=None):
     ap.add_argument("--set", dest="extra", action="append", default=[])
     ap.add_argument("--parts", default="cli,parts")
     ap.add_argument("--tag", default="")
+    ap.add_argument("--ab-env", action="append", default=[], help="part ab: NAME=VALUE of side b (repeatable)")
+    ap.add_argument("--rounds", type=int, default=3, help="part ab: alternations of the two sides")
     a = ap.parse_args(argv)
     parts = a.parts.split(",")
+    if "ab" in parts and not a.ab_env:
+        ap.error("part ab needs --ab-env NAME=VALUE")
     out = dict(C.header(False), benchmark="main_job", definitions=__doc__, config=os.path.relpath(a.config, ROOT),
                overrides=a.extra)
     with tempfile.TemporaryDirectory() as cache:
         if "cli" in parts:
             out["cli"] = part_cli(C, a.config, a.extra, cache)
+        if "ab" in parts:
+            out["ab"] = part_ab(C, a.config, a.extra, dict(kv.split("=", 1) for kv in a.ab_env), a.rounds)
         if "parts" in parts:
             os.environ["DIFFSPH_CACHE"] = cache  # the cache the cli part wrote (before diffsph is imported)
             warm = (out.get("cli") or {}).get("warm") or {}

@@ -104,8 +104,9 @@ def test_measured_coverage_without_widening_is_quoted_and_leaves_the_intervals()
     rep = _report()
     add_inflation(rep, "measured", 1.0, "oh", "coupled", "resolution")
     assert rep["intervals"] == _report()["intervals"] and rep["interval_inflation"]["measured"]
-    assert rep["interval_inflation"]["factor"] == 1.0 and "c2 90% / 100%" in rep["interval_inflation"]["message"]
-    assert "over-cover" in rep["interval_inflation"]["message"]  # 90 % inside 1 sigma > COVERAGE_ONE[1]
+    assert rep["interval_inflation"]["factor"] == 1.0 and "c2 89% / 100%" in rep["interval_inflation"]["message"]
+    # 89 % (c2) and 94 % (T_ign) inside 1 sigma > COVERAGE_ONE[1]
+    assert "over-cover" in rep["interval_inflation"]["message"] and "18 converged twin records" in rep["interval_inflation"]["message"]
     rep = _report()
     add_inflation(rep, "measured", 1.0, "kv", "coupled", "resolution")  # not measured for K&V
     assert "not been measured" in rep["interval_inflation"]["message"]

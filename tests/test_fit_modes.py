@@ -153,6 +153,54 @@ def test_jacobian_kinds_agree_with_block_structure(tmp_path):
     Jv = np.asarray(jax.jit(lambda z, d: _central(parts, cols, z, d, h, "vmap"))(z, data))
     Jm = np.asarray(jax.jit(lambda z, d: _central(parts, cols, z, d, h, "map"))(z, data))
     np.testing.assert_allclose(Jm, Jv, rtol=0, atol=1e-9 * np.abs(Jv).max())
+    # and looped on the host (the coupled runs' batch, FD_BATCH), traced here: the same columns
+    Jl = np.asarray(jax.jit(lambda z, d: _central(parts, cols, z, d, h, "loop"))(z, data))
+    np.testing.assert_allclose(Jl, Jv, rtol=0, atol=1e-9 * np.abs(Jv).max())
+
+
+def test_coupled_evaluations_share_one_compiled_run(prob, monkeypatch):
+    """A coupled fit's residual, its forward- and central-difference Jacobians and its batched losses all
+    run one compiled single run per experiment (FD_BATCH["coupled"] == "loop"), compiled once; the host
+    loop gives the numbers the traced residual gives, and its rows on two threads the numbers of one."""
+    from diffsph.fit.optimize.evaluators import is_host
+    from diffsph.fit.problem import FD_BATCH, _z_steps
+
+    ev = sys.modules["diffsph.fit.optimize.evaluators"]  # the module (the package exports a function of its name)
+    monkeypatch.setattr(ev, "LOOP_THREADS", 2)
+    assert FD_BATCH["coupled"] == "loop"
+    data = prob.data("coupled")
+    z = jnp.asarray(prob.space.z0())
+    r = prob.residual_fn("coupled")
+    assert is_host(r)
+    r0, aux0 = r(z, data)
+    J_f, (r_f, _) = prob.jac_arg("coupled", "fd_forward", 1e-3)(z, data)
+    J_d = np.asarray(prob.jac_arg("coupled", "fd", 1e-3)(z, data))
+    h = jnp.full((z.size,), 1e-3)
+    J_c = np.asarray(prob.resolution_jac("coupled")(z, data, h))
+    Z = jnp.stack([z, z + 1e-3])
+    L = np.asarray(prob.loss_batch("coupled")(Z, data))
+    cores = prob._core[("coupled", "none")]
+    assert len(prob._core) == 1 and all(c._cache_size() == 1 for c in cores)  # compiled once, shared
+    # the forward differences' centre is the residual; the batched loss is the residual's
+    np.testing.assert_array_equal(np.asarray(r_f), np.asarray(r0))
+    assert L[0] == pytest.approx(0.5 * float(jnp.sum(r0 ** 2)), rel=1e-14)
+    assert L[1] == pytest.approx(0.5 * float(jnp.sum(r(Z[1], data)[0] ** 2)), rel=1e-14)
+    # the Jacobians' columns are the differences of single residual calls at the same steps
+    hz = np.asarray(_z_steps(prob.space, z, 1e-3))
+    for i in range(z.size):
+        e = jnp.zeros_like(z).at[i].set(hz[i])
+        up, dn = np.asarray(r(z + e, data)[0]), np.asarray(r(z - e, data)[0])
+        np.testing.assert_allclose(J_d[:, i], (up - dn) / (2 * hz[i]), rtol=1e-12, atol=1e-12 * np.abs(J_d).max())
+        np.testing.assert_allclose(np.asarray(J_f)[:, i], (up - np.asarray(r0)) / hz[i], rtol=1e-12,
+                                   atol=1e-12 * np.abs(J_d).max())
+    assert np.all(np.abs(J_d).max(axis=0) > 0)
+    # the rows on the calling thread alone: bit for bit the threaded columns
+    monkeypatch.setattr(ev, "LOOP_THREADS", 1)
+    np.testing.assert_array_equal(np.asarray(prob.resolution_jac("coupled")(z, data, h)), J_c)
+    # the traced (jitted) residual: the same numbers to round-off
+    r_t, aux_t = jax.jit(r)(z, data)
+    np.testing.assert_allclose(np.asarray(r_t), np.asarray(r0), rtol=0, atol=1e-9 * np.abs(np.asarray(r0)).max())
+    np.testing.assert_allclose(np.asarray(aux_t["curves"][0]), np.asarray(aux0["curves"][0]), rtol=1e-9)
 
 
 @pytest.mark.slow  # thorough tier: benchmarks/thorough_tests.py (the README's command leaves it out for time)

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import dataclasses
 import datetime as _dt
+import functools
 import math
 import sys
 import time
@@ -39,8 +40,9 @@ import numpy as np
 from ..base.errors import ConfigError
 from .fitfile import fingerprint, read_fit_file, write_fit_file
 from .model_error import describe as describe_model_error
-from .model_error import resolution_error
+from .model_error import Background, comparison_problem, resolution_error
 from .optimize import minimize
+from .optimize.evaluators import is_host
 from .optimize.stopping import StatTest
 from .problem import Problem
 from .profile import gn_screen, profile_intervals
@@ -67,6 +69,31 @@ def _stages(mode: str):
 
 def _stage_settings(fc, stage_index: int) -> dict:
     return fc.optimizer if stage_index == 0 else fc.polish
+
+
+def _stage_residual(prob, fc, stage: str, stage_index: int):
+    """The residual a stage minimises (and its uncertainty and profiles use): for a host-looped mode
+    (:data:`~diffsph.fit.problem.FD_BATCH`) the compiled single runs the finite-difference Jacobians share,
+    unless the stage differentiates it (``jac = "fwd"``/``"rev"``, or a method with its own gradient): then
+    it is built with the config's rematerialisation."""
+    s = _stage_settings(fc, stage_index)
+    if s["method"] == "lm" and s["jac"] in ("fd", "fd_forward", "jvp"):
+        return prob.residual_fn(stage)
+    return prob.residual_fn(stage, fc.fit["remat"])
+
+
+def _prepare_comparison(fine, mode: str):
+    """Prepare the model-error term's comparison problem ``fine`` and, for a host-looped ``mode``, compile its
+    single runs by one evaluation at the start point (a run that fails there is left to the real call to
+    report). Returns ``fine``."""
+    fine.prepare()
+    r = fine.residual_fn(mode)
+    if is_host(r):
+        try:
+            jax.block_until_ready(r(jnp.asarray(fine.space.z0()), fine.data(mode)))
+        except Exception:  # noqa: BLE001  (only a warm-up: resolution_error evaluates it again and reports)
+            pass
+    return fine
 
 
 def _options(method, s, prob=None, stage=None):
@@ -191,6 +218,13 @@ def run_fit(fc, *, out=None, resume=None, progress: bool = False, callback=None,
             raise ConfigError(f"--resume {resume}: the file was written by a different fit (parameters, bounds, "
                               "mode, experiments or window differ)")
     prob = problem or Problem(fc, curves=curves)
+    fine = None
+    if fc.model_error["method"] != "none" and prob.sigma_known and not prob.prepared:
+        # the model-error term's comparison problem does not depend on the parameters up to its reactive
+        # run: its inert history and that run's compilation go on a second thread, beside this problem's
+        # inert run and first stage (benchmarks/results/main_job.json)
+        fine = Background(functools.partial(_prepare_comparison, comparison_problem(prob, fc.model_error),
+                                            _stages(fc.mode)[-1]))
     prepare_problem(prob, progress=progress, log=log)
     space = prob.space
     stages = _stages(fc.mode)
@@ -220,7 +254,8 @@ def run_fit(fc, *, out=None, resume=None, progress: bool = False, callback=None,
     # beside the fitted curve, so a plot shows how far the fit moved
     start_curves = None
     try:
-        _r0, aux0 = jax.jit(prob.residual_fn(stages[0]))(jnp.asarray(starts[0]), prob.data(stages[0]))
+        r0 = _stage_residual(prob, fc, stages[0], 0)
+        _r0, aux0 = (r0 if is_host(r0) else jax.jit(r0))(jnp.asarray(starts[0]), prob.data(stages[0]))
         start_curves = [np.asarray(c, float) for c in aux0["curves"]]
     except KeyboardInterrupt:
         raise
@@ -243,9 +278,9 @@ def run_fit(fc, *, out=None, resume=None, progress: bool = False, callback=None,
             z_m = starts[0] if i == 0 else z
             theta_m = np.asarray(from_unconstrained(space, jnp.asarray(z_m)))
             values = np.stack([np.asarray(space.select(theta_m, k)) for k in range(len(prob.experiments))])
-            model_error = resolution_error(prob, values, fc.model_error, mode=stage, log=log)
+            model_error = resolution_error(prob, values, fc.model_error, mode=stage, log=log, z=z_m, fine=fine)
             log(describe_model_error(model_error))
-        r_fn = prob.residual_fn(stage)
+        r_fn = _stage_residual(prob, fc, stage, i)
         data = prob.data(stage)
         if stage == "coupled":
             log(coupled_estimate(prob, s, len(space.names)))
@@ -300,7 +335,7 @@ def run_fit(fc, *, out=None, resume=None, progress: bool = False, callback=None,
     if status == "ok":
         try:
             st = _stage_settings(fc, len(stage_results) - 1)
-            unc = fit_uncertainty(res, prob.residual_fn(final_stage), sigma_known=prob.sigma_known, space=space,
+            unc = fit_uncertainty(res, r_fn, sigma_known=prob.sigma_known, space=space,
                                   n_linear=prob.n_linear, has_aux=True, args=prob.data(final_stage),
                                   jac=prob.jac_arg(final_stage, st["jac"], st["fd_step"]),
                                   kind=fc.uncertainty["kind"])
@@ -318,7 +353,7 @@ def run_fit(fc, *, out=None, resume=None, progress: bool = False, callback=None,
                                    prob.data(final_stage), fc.uncertainty["screen_factor"], list(space.names))
                 which = [i for i, n in enumerate(space.names) if screen[n]["flagged"]]
             if which is None or which:
-                prof = profile_intervals(prob.residual_fn(final_stage), res.z, float(res.loss), unc.cov_z, space=space,
+                prof = profile_intervals(r_fn, res.z, float(res.loss), unc.cov_z, space=space,
                                          args=prob.data(final_stage), delta=0.5 * float(unc.s2), which=which,
                                          jac="fd" if final_stage == "coupled" else "fwd",
                                          stat=StatTest(sigma_known=prob.sigma_known, n_linear=prob.n_linear))

@@ -33,6 +33,7 @@ are written in the report; ``method = "none"`` is the previous behaviour.
 from __future__ import annotations
 
 import dataclasses
+import threading
 import time
 from typing import Optional
 
@@ -42,8 +43,9 @@ import numpy as np
 from scipy.ndimage import maximum_filter1d
 
 from ..base.errors import ConfigError
+from .optimize.evaluators import is_host
 
-__all__ = ["richardson_factor", "running_max", "resolution_error"]
+__all__ = ["richardson_factor", "running_max", "comparison_problem", "Background", "resolution_error"]
 
 
 def richardson_factor(h: float, h_c: float, order: float) -> float:
@@ -72,19 +74,68 @@ def _fit_dx(prob) -> float:
     return dxs.pop()
 
 
-def _curves(prob, values, mode):
-    """The model curves (``mode``) in data units at ``values`` (n_exp, len(names)), one array per experiment."""
+def _curves(prob, values, mode, z=None):
+    """The model curves (``mode``) in data units at ``values`` (n_exp, len(names)), one array per experiment.
+    With ``z`` (the same point in the fit's coordinates) through the fit's own residual, whose compiled run
+    the stage then reuses for a host-looped mode (:data:`diffsph.fit.problem.FD_BATCH`); else through
+    :meth:`~diffsph.fit.problem.Problem.theta_loss_fn`."""
+    if z is not None:
+        r = prob.residual_fn(mode)
+        if is_host(r):
+            _r, aux = r(jnp.asarray(z), prob.data(mode))
+            return [np.asarray(c) for c in aux["curves"]]
     f = prob.theta_loss_fn(mode)
     _L, curves = jax.jit(f)(jnp.asarray(values), prob.data(mode))
     return [np.asarray(c) for c in curves]
 
 
-def resolution_error(prob, values, settings: dict, mode: str = "coupled", progress=None, log=None) -> dict:
-    """Estimate the resolution error of ``prob``'s model curves in ``mode`` (the final stage's) at ``values`` (n_exp, len(names)) and
-    set it on ``prob`` (:meth:`~diffsph.fit.problem.Problem.set_model_sigma`). ``settings``: the config's
-    ``[model_error]``. Returns the report entry (plain floats and lists)."""
-    from .problem import Problem  # the comparison problem: the same config at another dx
+def comparison_problem(prob, settings: dict):
+    """The comparison problem of ``prob``: the same config, data and parameter space at ``model_error.dx``
+    (default half the fit's dx), not yet prepared. Its inert history does not depend on the parameters,
+    so it can be prepared while the fit's first stage runs (:class:`Background`)."""
+    from .problem import Problem  # the same config at another dx
 
+    h = _fit_dx(prob)
+    h_c = float(settings["dx"]) or 0.5 * h
+    richardson_factor(h, h_c, float(settings["order"]))  # checks the settings before any run
+    fc = prob.fc
+    fc_c = dataclasses.replace(fc, fit=dict(fc.fit, overrides=list(fc.fit["overrides"]) + [f"numerics.dx={h_c!r}"]))
+    return Problem(fc_c, curves=[e.curve for e in prob.experiments])
+
+
+class Background:
+    """``fn()`` on a daemon thread, started at once; :meth:`result` waits and returns its value or re-raises
+    its exception in the caller. Used to prepare the comparison problem's inert history beside the fit's
+    first stage: the SPH runs and XLA compilations release the GIL, and on CPU one run uses about one core
+    (benchmarks/results/main_job.json). A daemon thread, so an interrupted fit does not wait for it."""
+
+    def __init__(self, fn):
+        self._out, self._err = None, None
+
+        def target():
+            try:
+                self._out = fn()
+            except BaseException as e:  # noqa: BLE001  (handed to the caller of result())
+                self._err = e
+
+        self._thread = threading.Thread(target=target, name="diffsph-model-error", daemon=True)
+        self._thread.start()
+
+    def result(self):
+        self._thread.join()
+        if self._err is not None:
+            raise self._err
+        return self._out
+
+
+def resolution_error(prob, values, settings: dict, mode: str = "coupled", progress=None, log=None,
+                     z=None, fine=None) -> dict:
+    """Estimate the resolution error of ``prob``'s model curves in ``mode`` (the final stage's) at ``values``
+    (n_exp, len(names)) and set it on ``prob`` (:meth:`~diffsph.fit.problem.Problem.set_model_sigma`).
+    ``settings``: the config's ``[model_error]``; ``z``: optionally the same point in the fit's coordinates
+    (then the curves come from the fit's residual functions, compiled once for the stage too); ``fine``:
+    the :func:`comparison_problem` (prepared or not; or a :class:`Background` preparing it), else made here.
+    Returns the report entry (plain floats and lists)."""
     if not prob.sigma_known:
         raise ConfigError("model_error.method = \"resolution\" needs curves with a sigma column (the error is "
                           "added to sigma in quadrature)")
@@ -92,15 +143,16 @@ def resolution_error(prob, values, settings: dict, mode: str = "coupled", progre
     h = _fit_dx(prob)
     h_c = float(settings["dx"]) or 0.5 * h
     k = richardson_factor(h, h_c, float(settings["order"]))
-    fc = prob.fc
-    fc_c = dataclasses.replace(fc, fit=dict(fc.fit, overrides=list(fc.fit["overrides"]) + [f"numerics.dx={h_c!r}"]))
     prob.set_model_sigma(None)
-    fine = Problem(fc_c, curves=[e.curve for e in prob.experiments])
     if log:
         log(f"model error: the {mode} curve at dx = {h * 1e3:g} mm and at dx = {h_c * 1e3:g} mm "
             f"(inert history and one reactive run at the comparison resolution)")
-    fine.prepare(progress=progress)
-    c_fit, c_cmp = _curves(prob, values, mode), _curves(fine, values, mode)
+    if isinstance(fine, Background):
+        fine = fine.result()
+    fine = fine if fine is not None else comparison_problem(prob, settings)
+    if not fine.prepared:
+        fine.prepare(progress=progress)
+    c_fit, c_cmp = _curves(prob, values, mode, z), _curves(fine, values, mode, z)
     sig_m, per = [], []
     for e, a, b in zip(prob.experiments, c_fit, c_cmp):
         em = running_max(k * np.abs(a - b), int(settings["spread"]))

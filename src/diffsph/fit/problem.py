@@ -17,24 +17,28 @@ import numpy as np
 from ..base.errors import ConfigError
 from .experiment import Experiment
 from .loss import scaled_fit, weights_from_sigma
-from .optimize.evaluators import batch_map
+from .optimize.evaluators import batch_map, host
 from .transforms import dtheta_dz, from_unconstrained
 
 __all__ = ["Problem"]
 
 
 #: how the perturbed runs of a finite-difference Jacobian are batched, per mode. ``vmap`` for the frozen
-#: curves (cheap, vectorised arithmetic); ``map`` (``lax.map``: one compiled run, looped) for coupled runs:
+#: curves (cheap, vectorised arithmetic, traced into each Jacobian's program); ``loop`` for coupled runs:
 #: the SPH step on ~800 particles does not gain from batching, and the batched gathers and scatters of the
 #: cloud windows cost more than a loop (the 4-run central batch of exp6: 3.7x one run looped, 4.4x
-#: vmapped, benchmarks/results/step_cost.json; 3.8x and 4.6x in an in-process A/B)
-FD_BATCH = {"frozen": "vmap", "coupled": "map"}
+#: vmapped, benchmarks/results/step_cost.json; 3.8x and 4.6x in an in-process A/B). A host loop over one
+#: compiled run per experiment (:meth:`Problem.residual_fn`) rather than ``lax.map`` inside each Jacobian:
+#: then the residual, the forward- and central-difference Jacobians, the stopping test, the model-error
+#: term, the screen and the profiles all run the *same* compiled program, where each of them compiled
+#: the run anew (~3-4 s each on 2 cores; benchmarks/results/main_job.json)
+FD_BATCH = {"frozen": "vmap", "coupled": "loop"}
 
 
 def _central(parts, cols, z, data, h_all, batch: str = "vmap"):
     """Central-difference Jacobian (m, p) of the stacked residual blocks ``parts[k](z, data[k])`` with steps
     ``h_all`` in z; block k only in its columns ``cols[k]``, its 2 p_k runs as one batch (``batch``:
-    ``"vmap"`` or ``"map"``, :data:`FD_BATCH`)."""
+    ``"vmap"``, ``"map"`` or ``"loop"``, :data:`FD_BATCH`)."""
     p = z.shape[0]
     blocks = []
     for k, r in enumerate(parts):
@@ -82,6 +86,7 @@ class Problem:
         self.ynorm = [1.0 if self.sigma_known else float(np.max(np.abs(e.curve.y))) or 1.0
                       for e in self.experiments]
         self._res = {}
+        self._core = {}  # the compiled single runs of host-looped modes (_cores), kept across set_model_sigma
         self.model_sigma = None  # per experiment, the model-error term added to sigma (diffsph.fit.model_error)
         self.prepared = False
 
@@ -128,16 +133,69 @@ class Problem:
     def model_fns(self, mode: str, remat: str = "step"):
         return [e.curve_fn(mode, self.names, remat) for e in self.experiments]
 
+    def _remat(self, mode: str, remat: Optional[str]) -> str:
+        """The rematerialisation a residual of ``mode`` is built with: as asked, else the config's for a
+        traced mode, ``"none"`` for a host-looped one (evaluated, not reverse-differentiated: the driver asks
+        for the config's explicitly when a stage's Jacobian is ``fwd``/``rev``)."""
+        if remat:
+            return remat
+        return "none" if FD_BATCH[mode] == "loop" else self.fc.fit["remat"]
+
+    def _weights(self):
+        """Per experiment the weights 1/sigma^2 (with the model-error term), or None (unit weights)."""
+        return tuple(weights_from_sigma(self.sigma(k)) for k in range(len(self.experiments)))
+
+    def _cores(self, mode: str, remat: str):
+        """Per experiment the jitted single run ``(z, data_k, w_k) -> (r_k, aux_k)`` of a host-looped mode
+        (:data:`FD_BATCH`); the weights are an argument, so a model-error term does not recompile it. Cached
+        for the problem's life (:meth:`set_model_sigma` keeps them)."""
+        key = (mode, remat)
+        if key in self._core:
+            return self._core[key]
+        fns = self.model_fns(mode, remat)
+        space, base = self.space, self.fit_baseline
+        ys = [jnp.asarray(e.curve.y / n) for e, n in zip(self.experiments, self.ynorm)]
+
+        def core(k):
+            def run(z, d, w):
+                theta = from_unconstrained(space, z)
+                s = fns[k](space.select(theta, k), d)
+                ft = scaled_fit(s, ys[k], w, base)
+                return ft.residuals, {"degenerate": ft.degenerate, "scale": ft.scale, "baseline": ft.baseline,
+                                      "curve": ft.scale * s + ft.baseline}
+            return jax.jit(run)
+
+        self._core[key] = [core(k) for k in range(len(fns))]
+        return self._core[key]
+
     def residual_fn(self, mode: str, remat: Optional[str] = None):
-        """``(z, data) -> (r, aux)``; aux: degenerate, scale, baseline (data units), curves."""
-        remat = remat or self.fc.fit["remat"]
+        """``(z, data) -> (r, aux)``; aux: degenerate, scale, baseline (data units), curves.
+
+        A traced function for a ``vmap`` mode; for a ``loop`` mode (:data:`FD_BATCH`, coupled) a
+        :func:`~diffsph.fit.optimize.evaluators.host` function over the experiments' compiled single runs
+        (:meth:`_cores`), which every evaluation of the fit shares."""
+        remat = self._remat(mode, remat)
         key = (mode, remat)
         if key in self._res:
             return self._res[key]
+        norms = jnp.asarray(self.ynorm)
+        if FD_BATCH[mode] == "loop":
+            cores, ws = self._cores(mode, remat), self._weights()
+
+            def residual(z, data):
+                outs = [c(z, data[k], ws[k]) for k, c in enumerate(cores)]
+                return jnp.concatenate([o[0] for o in outs]), {
+                    "degenerate": jnp.any(jnp.stack([o[1]["degenerate"] for o in outs])),
+                    "scale": jnp.stack([o[1]["scale"] for o in outs]) * norms,
+                    "baseline": jnp.stack([o[1]["baseline"] for o in outs]) * norms,
+                    "curves": tuple(o[1]["curve"] * norms[k] for k, o in enumerate(outs)),
+                }
+
+            self._res[key] = host(residual)
+            return residual
         fns = self.model_fns(mode, remat)
         space, base = self.space, self.fit_baseline
         ys, ws = self._targets()
-        norms = jnp.asarray(self.ynorm)
 
         def residual(z, data):
             theta = from_unconstrained(space, z)
@@ -158,11 +216,17 @@ class Problem:
         return residual
 
     def residual_parts(self, mode: str, remat: Optional[str] = None):
-        """Per-experiment residuals ``[r_k(z, data_k) -> (n_k,)]`` (the blocks of :meth:`residual_fn`)."""
-        remat = remat or self.fc.fit["remat"]
+        """Per-experiment residuals ``[r_k(z, data_k) -> (n_k,)]`` (the blocks of :meth:`residual_fn`; host
+        functions over the same compiled runs for a ``loop`` mode)."""
+        remat = self._remat(mode, remat)
         key = ("parts", mode, remat)
         if key in self._res:
             return self._res[key]
+        if FD_BATCH[mode] == "loop":
+            cores, ws = self._cores(mode, remat), self._weights()
+            out = [host(lambda z, d, k=k: cores[k](z, d, ws[k])[0]) for k in range(len(cores))]
+            self._res[key] = out
+            return out
         fns = self.model_fns(mode, remat)
         space, base = self.space, self.fit_baseline
         ys, ws = self._targets()
@@ -256,7 +320,8 @@ class Problem:
             J = ((R[1:] - R[0][None, :]) / h[:, None]).T
             return J, (R[0], jax.tree.map(lambda a: a[0], aux))
 
-        jitted = jax.jit(jr)
+        # a host loop runs the residual's compiled program p + 1 times; a traced batch compiles its own
+        jitted = jr if batch == "loop" else jax.jit(jr)
 
         def f(z, data):
             return jitted(z, data)
@@ -271,21 +336,27 @@ class Problem:
     def resolution_jac(self, mode: str):
         """``(z, data, h_z) -> J``: central differences with steps ``h_z`` in z (the statistical stopping
         test's Jacobian at the loss's resolution, :mod:`diffsph.fit.optimize.stopping`), the 2 p_k runs of
-        experiment k in one ``vmap`` batch (block structure as in :meth:`jac_arg`); jitted and cached."""
+        experiment k in one batch of :data:`FD_BATCH` (block structure as in :meth:`jac_arg`); jitted (a
+        host loop over the compiled runs for a ``loop`` mode) and cached."""
         key = ("resolution", mode)
         if key not in self._res:
             parts = self.residual_parts(mode, "none")
             cols = self._columns(len(parts))
             batch = FD_BATCH[mode]
-            self._res[key] = jax.jit(lambda z, data, h: _central(parts, cols, z, data, h, batch))
+            J = lambda z, data, h: _central(parts, cols, z, data, h, batch)  # noqa: E731
+            self._res[key] = J if batch == "loop" else jax.jit(J)
         return self._res[key]
 
     def loss_batch(self, mode: str):
-        """``(Z (B, p), data) -> (B,)``: the loss at a batch of points in z, one jitted ``vmap`` (cached)."""
+        """``(Z (B, p), data) -> (B,)``: the loss at a batch of points in z, one jitted ``vmap`` (a host loop
+        over the compiled runs for a ``loop`` mode; cached)."""
         key = ("loss_batch", mode)
         if key not in self._res:
             r = self.residual_fn(mode, "none")
-            self._res[key] = jax.jit(jax.vmap(lambda z, d: 0.5 * jnp.sum(r(z, d)[0] ** 2), in_axes=(0, None)))
+            if FD_BATCH[mode] == "loop":
+                self._res[key] = lambda Z, d: batch_map(lambda z: 0.5 * jnp.sum(r(z, d)[0] ** 2), Z, "loop")
+            else:
+                self._res[key] = jax.jit(jax.vmap(lambda z, d: 0.5 * jnp.sum(r(z, d)[0] ** 2), in_axes=(0, None)))
         return self._res[key]
 
     def theta_loss_fn(self, mode: str, names=None, remat: Optional[str] = None):

@@ -41,17 +41,21 @@ import jax.numpy as jnp
 import numpy as np
 
 from .optimize import minimize
-from .optimize.evaluators import BATCHES, batch_map
+from .optimize.evaluators import BATCHES, batch_map, host, is_host
 from .transforms import ParamSpace, from_unconstrained
 
 __all__ = ["profile_intervals", "fd_jacobian", "gn_screen", "profile_issues"]
 
 
-def fd_jacobian(fun: Callable, rel_step: float = 1e-3, abs_step: float = 1e-3, batch: str = "map"):
-    """Jitted central-difference Jacobian ``(z, args) -> (m, n)`` of ``fun(z, args) -> (r, aux)``; the
-    2n perturbed evaluations run as one batch, ``batch = "map"`` (``lax.map``, the default: for coupled
-    runs, which a loop runs faster than ``vmap``, :data:`diffsph.fit.problem.FD_BATCH`) or ``"vmap"``.
-    Step ``max(rel_step |z_j|, abs_step)`` in z."""
+def fd_jacobian(fun: Callable, rel_step: float = 1e-3, abs_step: float = 1e-3, batch: Optional[str] = None):
+    """Central-difference Jacobian ``(z, args) -> (m, n)`` of ``fun(z, args) -> (r, aux)``; the 2n perturbed
+    evaluations run as one batch: ``batch = "map"`` (``lax.map``: for coupled runs, which a loop runs faster
+    than ``vmap``, :data:`diffsph.fit.problem.FD_BATCH`), ``"vmap"``, or ``"loop"`` (a host loop; the default
+    for a :func:`~diffsph.fit.optimize.evaluators.host` ``fun``, whose compiled run it then reuses, where the
+    others compile their own; ``"map"`` otherwise). Jitted unless it loops on the host. Step
+    ``max(rel_step |z_j|, abs_step)`` in z."""
+    if batch is None:
+        batch = "loop" if is_host(fun) else "map"
     if batch not in BATCHES:
         raise ValueError(f"batch must be one of {BATCHES}, got {batch!r}")
 
@@ -63,7 +67,7 @@ def fd_jacobian(fun: Callable, rel_step: float = 1e-3, abs_step: float = 1e-3, b
         R = batch_map(lambda zz: fun(zz, args)[0], Z, batch)
         return ((R[:n] - R[n:]) / (2.0 * h[:, None])).T
 
-    return jax.jit(J)
+    return J if batch == "loop" else jax.jit(J)
 
 
 def gn_screen(loss_batch: Callable, z_opt, loss_opt: float, cov_z, s2: float, args=None, factor: float = 1.5,
@@ -133,13 +137,20 @@ def profile_intervals(residual_fn: Callable, z_opt, loss_opt: float, cov_z, *, s
     names = space.names
     which = range(p) if which is None else which
 
-    L_eval = jax.jit(lambda z, a: 0.5 * jnp.sum(residual_fn(z, a)[0] ** 2))
+    on_host = is_host(residual_fn)  # a host residual runs its compiled program: do not compile it again
+
+    def L_eval(z, a):
+        return 0.5 * jnp.sum(residual_fn(z, a)[0] ** 2)
+    if not on_host:
+        L_eval = jax.jit(L_eval)
     out = {}
     for i in which:
         evals = [0]
         if p > 1:
             def sub(z_rest, a, i=i):
                 return residual_fn(_insert(z_rest, i, a[1]), a[0])
+            if on_host:
+                host(sub)
 
             sub_jac = fd_jacobian(sub) if jac == "fd" else "fwd"
 

@@ -117,7 +117,7 @@ def add_inflation(report, setting: str, factor: float, burn_model: str, stage: s
                 fr, n, src = cov
                 report["interval_inflation"] = dict(factor=1.0, source=src, measured=True, message=(
                     f"the coverage of {stage}-mode {burn_model} intervals with model_error = {model_error} was "
-                    f"measured on {n} twin records ({src}): truth inside 1 / 2 sigma on "
+                    f"measured on {n} converged twin records ({src}): truth inside 1 / 2 sigma on "
                     + ", ".join(f"{k} {a:.0%} / {b:.0%}" for k, (a, b) in fr.items())
                     + "; the intervals are as computed"
                     + (" (they over-cover: no widening applies)" if any(a > COVERAGE_ONE[1] for a, _ in fr.values())

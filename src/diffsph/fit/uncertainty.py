@@ -395,11 +395,13 @@ def inflation_factor(rows, names, truth, step: float = 0.05, k_max: float = 3.0)
 #: Coverage measured where no widening applies, by (fit.burn_model, final-stage mode, model_error.method):
 #: ``({name: (inside 1 sigma, inside 2 sigma)}, converged records, the twin ensemble's file)``. Coupled O&H
 #: with the model-error term over-covers (its 1-sigma fraction is above the target range with no widening),
-#: so the report quotes it and leaves the intervals as computed (not narrowed on 10 records;
-#: docs/fitting.md, "Coverage"). ``tests/test_fit_inflation.py`` recomputes the fractions from the file.
+#: so the report quotes it and leaves the intervals as computed (not narrowed on 18 converged records of
+#: 20; docs/fitting.md, "Coverage"). The ensemble is the shipped config's (the MUSCL-Hancock predictor with
+#: the step from the flow); the fractions count the converged records, as :func:`coverage_fractions` does.
+#: ``tests/test_fit_inflation.py`` recomputes them from the file.
 COVERAGE_MEASURED = {
-    ("oh", "coupled", "resolution"): ({"c2": (0.9, 1.0), "T_ign": (1.0, 1.0)}, 10,
-                                      "benchmarks/results/coverage_oh_coupled_coupled_config__model_error.json"),
+    ("oh", "coupled", "resolution"): ({"c2": (16 / 18, 1.0), "T_ign": (17 / 18, 1.0)}, 18,
+                                      "benchmarks/results/coverage_oh_coupled_coupled_config__model_error_hancock.json"),
 }
 
 

@@ -5,29 +5,81 @@ per residual function and reused by every call of :func:`~diffsph.fit.optimize.m
 Module state, documented: :data:`_PROBLEMS` maps a residual function (weakly: the entry dies with the
 function) and the evaluation settings to its :class:`_Problem`, so a fit's stages, its uncertainty and
 its profile share one compilation. A residual function that cannot be weakly referenced is not cached.
+:func:`_pool` is the thread pool of ``"loop"`` batches (made on first use, :data:`LOOP_THREADS` workers).
 """
 from __future__ import annotations
 
+import os
+import threading
 import weakref
+from concurrent.futures import ThreadPoolExecutor
 
 import jax
 import jax.numpy as jnp
 
-__all__ = ["evaluators", "batch_map", "BATCHES"]
+try:  # whether no trace is active (private API; without it, loops stay on the calling thread)
+    from jax._src.core import trace_state_clean as _trace_state_clean
+except ImportError:  # pragma: no cover
+    def _trace_state_clean():
+        return False
+
+__all__ = ["evaluators", "batch_map", "BATCHES", "host", "is_host", "LOOP_THREADS"]
 
 
 #: how a batch of points is evaluated (:func:`batch_map`)
-BATCHES = ("vmap", "map")
+BATCHES = ("vmap", "map", "loop")
+
+
+#: threads a ``"loop"`` batch runs its rows on outside a trace (``DIFFSPH_LOOP_THREADS``, default the
+#: machine's cores, at most 4). One coupled SPH run on ~800 particles keeps ~1.6 of 2 cores busy, so two
+#: concurrent runs overlap: 4 exp6 runs took 1.3-1.6 s on two threads against 2.0-2.2 s one after another
+#: (0.5-0.6 s each; 2 cores, benchmarks/results/main_job.json). Each row is the same compiled program on
+#: its own inputs, so the results do not depend on the threads (tests/test_fit_modes.py).
+LOOP_THREADS = max(1, int(os.environ.get("DIFFSPH_LOOP_THREADS", 0)) or min(os.cpu_count() or 1, 4))
+_POOL = []
+
+
+def _pool():
+    if not _POOL:
+        _POOL.append(ThreadPoolExecutor(LOOP_THREADS, thread_name_prefix="diffsph-loop"))
+    return _POOL[0]
+
+
+def host(fn):
+    """Mark ``fn`` as a *host* function: a Python function whose evaluation calls already-compiled programs
+    (for a coupled fit, the one jitted single-run residual of :meth:`diffsph.fit.problem.Problem.residual_fn`).
+    Wrapping it in ``jax.jit`` would compile the whole run again, so :func:`evaluators` calls it as it is, and
+    the finite-difference Jacobians built on it (``batch = "loop"``) loop over its calls on the host. It stays
+    traceable: ``jax.jacfwd`` or ``jax.jit`` of it still work (and compile). Returns ``fn``."""
+    fn.host = True
+    return fn
+
+
+def is_host(fn) -> bool:
+    """Was ``fn`` marked by :func:`host`?"""
+    return bool(getattr(fn, "host", False))
 
 
 def batch_map(fn, Z, batch: str):
-    """``fn`` at each row of ``Z``, stacked: ``"vmap"`` (one vectorised program) or ``"map"`` (``lax.map``: one
-    compiled evaluation, looped -- faster than ``vmap`` for coupled SPH runs on CPU,
-    :data:`diffsph.fit.problem.FD_BATCH`)."""
+    """``fn`` at each row of ``Z``, stacked: ``"vmap"`` (one vectorised program), ``"map"`` (``lax.map``: one
+    compiled evaluation, looped inside the program) or ``"loop"`` (a Python loop over the rows: with a
+    :func:`host` ``fn`` outside any trace, every row runs the same compiled program, so nothing new is
+    compiled, and the rows run on :data:`LOOP_THREADS` threads; under a trace the loop unrolls on the
+    calling thread and stays correct). For coupled SPH runs on CPU a loop is
+    faster than ``vmap`` (:data:`diffsph.fit.problem.FD_BATCH`)."""
     if batch == "vmap":
         return jax.vmap(fn)(Z)
     if batch == "map":
         return jax.lax.map(fn, Z)
+    if batch == "loop":
+        n = Z.shape[0]
+        if (n > 1 and LOOP_THREADS > 1 and not isinstance(Z, jax.core.Tracer) and _trace_state_clean()
+                and not threading.current_thread().name.startswith("diffsph-loop")):
+            # outside any trace (and not nested in a pool thread): the rows' runs on the pool's threads
+            outs = list(_pool().map(lambda i: jax.block_until_ready(fn(Z[i])), range(n)))
+        else:
+            outs = [fn(Z[i]) for i in range(n)]
+        return jax.tree.map(lambda *xs: jnp.stack(xs), *outs)
     raise ValueError(f"batch must be one of {BATCHES}, got {batch!r}")
 
 
@@ -53,7 +105,8 @@ class _Problem:
             return 0.5 * jnp.sum(r * r), aux
 
         self.f = f
-        self.residual = jax.jit(f)
+        # a host residual already runs compiled programs: jitting it would compile the run once more
+        self.residual = f if is_host(residual_fn) else jax.jit(f)
         self.value_and_grad = jax.jit(jax.value_and_grad(value_aux, has_aux=True))
         self.loss = lambda z, args: value_aux(z, args)[0]
         if jac == "fwd":
