@@ -29,6 +29,7 @@ import dataclasses
 import datetime as _dt
 import functools
 import math
+import os
 import sys
 import time
 from typing import Optional
@@ -80,6 +81,14 @@ def _stage_residual(prob, fc, stage: str, stage_index: int):
     if s["method"] == "lm" and s["jac"] in ("fd", "fd_forward", "jvp"):
         return prob.residual_fn(stage)
     return prob.residual_fn(stage, fc.fit["remat"])
+
+
+#: prepare the model-error term's comparison problem on a second thread while the fit's own inert run and
+#: first stage go on (``DIFFSPH_BACKGROUND=0`` turns it off). Measured on the cold main job, 3 alternated
+#: rounds on 2 cores: fit 48.1 s against 61.5 s without (medians; the comparison's 4-mm inert history and
+#: reactive-run compilation overlap the 8-mm ones; benchmarks/results/main_job_bg_ab.json, where side b's
+#: switch had its development name ``_NOBG=1``). The result is the same: the thread only prepares.
+BACKGROUND = os.environ.get("DIFFSPH_BACKGROUND", "1") != "0"
 
 
 def _prepare_comparison(fine, mode: str):
@@ -219,10 +228,10 @@ def run_fit(fc, *, out=None, resume=None, progress: bool = False, callback=None,
                               "mode, experiments or window differ)")
     prob = problem or Problem(fc, curves=curves)
     fine = None
-    if fc.model_error["method"] != "none" and prob.sigma_known and not prob.prepared:
+    if fc.model_error["method"] != "none" and prob.sigma_known and not prob.prepared and BACKGROUND:
         # the model-error term's comparison problem does not depend on the parameters up to its reactive
         # run: its inert history and that run's compilation go on a second thread, beside this problem's
-        # inert run and first stage (benchmarks/results/main_job.json)
+        # inert run and first stage (BACKGROUND)
         fine = Background(functools.partial(_prepare_comparison, comparison_problem(prob, fc.model_error),
                                             _stages(fc.mode)[-1]))
     prepare_problem(prob, progress=progress, log=log)
