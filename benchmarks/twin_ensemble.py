@@ -18,6 +18,7 @@ The curves are synthetic (fitting/README.md); nothing here is measured data.
 
     python benchmarks/twin_ensemble.py --n 10                   # ~15-20 min on 2 cores
     python benchmarks/twin_ensemble.py --n 6 --start config     # ~4 min per record
+    python benchmarks/twin_ensemble.py --n 10 --start config --set 'model_error.method="none"' --tag no_term
 """
 from __future__ import annotations
 
@@ -36,9 +37,9 @@ sys.path.insert(0, os.path.join(ROOT, "fitting"))
 CASES = {"kv": ("exp6_kv", "exp6_kv.toml", "K"), "oh": ("exp6", "exp6.toml", "c2")}
 
 
-def _config(path, curve, truth, free, start="truth"):
+def _config(path, curve, truth, free, start="truth", extra=()):
     """The shipped config with the curve replaced; ``start="truth"``: coupled mode started at the truth,
-    its one stage with the polish's settings (jac, max_iter)."""
+    its one stage with the polish's settings (jac, max_iter); ``extra``: further ``--set`` overrides."""
     import re
 
     from diffsph.fit.config import load_fit_config
@@ -53,7 +54,7 @@ def _config(path, curve, truth, free, start="truth"):
         over = ['fit.mode="coupled"', f"params.{free}.init={float(truth[free])!r}",
                 f"params.T_ign.init={float(truth['T_ign'])!r}", f'optimizer.jac="{pol["jac"]}"',
                 f"optimizer.max_iter={pol['max_iter']}"]
-    return load_fit_config(tmp, over)
+    return load_fit_config(tmp, over + list(extra))
 
 
 def main(argv=None):
@@ -72,6 +73,11 @@ def main(argv=None):
     ap.add_argument("--seed0", type=int, default=1000)
     ap.add_argument("--start", choices=("truth", "config"), default="truth",
                     help="truth: coupled fit started at the truth; config: the shipped config as it is")
+    ap.add_argument("--set", dest="extra", action="append", default=[],
+                    help="a fit-config override for every record, e.g. 'model_error.method=\"none\"' (the "
+                         "twins are made at the fit's dx, so they carry no resolution error, and a term "
+                         "estimated at each protocol's own start point would make their losses incomparable)")
+    ap.add_argument("--tag", default="", help="suffix of the results file")
     a = ap.parse_args(argv)
     name, cfg_name, free = CASES[a.model]
     scene, model, truth, _ = MS.TRUTH[name]
@@ -89,7 +95,7 @@ def main(argv=None):
             with open(csv, "w") as f:
                 f.write("# SYNTHETIC (benchmarks/twin_ensemble.py)\ntime_s,intensity,sigma\n")
                 f.writelines(f"{u!r},{v!r},{w!r}\n" for u, v, w in zip(t.tolist(), y.tolist(), sd.tolist()))
-            fc = _config(os.path.join(ROOT, "fitting", cfg_name), csv, truth, free, a.start)
+            fc = _config(os.path.join(ROOT, "fitting", cfg_name), csv, truth, free, a.start, a.extra)
             t1 = time.perf_counter()
             out = run_fit(fc)
             rep = out.report
@@ -116,8 +122,8 @@ def main(argv=None):
           f"{summary['within_2_stderr']}/{len(rows)}, spread (std of log) {summary['log_std']}, median GN "
           f"rel. stderr {summary['rel_stderr_median']:.3f}")
     out = dict(C.header(False), benchmark="twin_ensemble", definitions=__doc__, model=a.model, truth=truth,
-               start=a.start, free=[free, "T_ign"], rows=rows, summary=summary)
-    tail = "" if a.seed0 == 1000 else f"_seed{a.seed0}"
+               start=a.start, free=[free, "T_ign"], overrides=a.extra, rows=rows, summary=summary)
+    tail = ("" if a.seed0 == 1000 else f"_seed{a.seed0}") + (f"_{a.tag}" if a.tag else "")
     C.write_json(out, os.path.join(HERE, "results", f"twin_ensemble_{a.model}_{a.start}{tail}.json"))
     return 0
 

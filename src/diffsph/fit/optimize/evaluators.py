@@ -30,12 +30,22 @@ __all__ = ["evaluators", "batch_map", "BATCHES", "host", "is_host", "LOOP_THREAD
 BATCHES = ("vmap", "map", "loop")
 
 
+def _loop_threads() -> int:
+    env = os.environ.get("DIFFSPH_LOOP_THREADS", "").strip()
+    if not env:
+        return min(os.cpu_count() or 1, 4)
+    if not env.isdigit() or int(env) < 1:
+        raise ValueError(f"DIFFSPH_LOOP_THREADS must be a positive integer, got {env!r}")
+    return int(env)
+
+
 #: threads a ``"loop"`` batch runs its rows on outside a trace (``DIFFSPH_LOOP_THREADS``, default the
-#: machine's cores, at most 4). One coupled SPH run on ~800 particles keeps ~1.6 of 2 cores busy, so two
-#: concurrent runs overlap: 4 exp6 runs took 1.3-1.6 s on two threads against 2.0-2.2 s one after another
-#: (0.5-0.6 s each; 2 cores, benchmarks/results/main_job.json). Each row is the same compiled program on
-#: its own inputs, so the results do not depend on the threads (tests/test_fit_modes.py).
-LOOP_THREADS = max(1, int(os.environ.get("DIFFSPH_LOOP_THREADS", 0)) or min(os.cpu_count() or 1, 4))
+#: machine's cores, at most 4). One coupled SPH run on ~800 particles keeps ~1.6 of 2 cores busy, yet two
+#: concurrent runs overlap: the cold main job's coupled stage took 14.7 s on two threads against 21.5 s
+#: one run after another (medians of 3 alternated rounds, 2 cores,
+#: benchmarks/results/main_job_threads_ab.json). Each row is the same compiled program on its own inputs,
+#: so the results do not depend on the threads (tests/test_fit_modes.py).
+LOOP_THREADS = _loop_threads()
 _POOL = []
 
 
