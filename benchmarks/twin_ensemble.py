@@ -4,7 +4,7 @@
 ``fit_acceptance.py --parts twin_kv`` fits the one shipped K&V curve (seed 66) and misses "K within
 10 %" (K = 2.16e5 against 3.0e5). One data set cannot say whether that is the fit or the data. This
 benchmark separates them: it simulates the twin's noiseless truth once (the full reactive run of
-``fitting/make_synthetic.py``, K&V, K = 3e5 s/m^2, T_ign = 730 K, dx = 8 mm), draws ``--n`` camera
+``fitting/make_synthetic.py``, K&V, K = 3e5 s/m^2, T_ign = 730 K, at ``--data-dx``: default the shipped data's 4 mm), draws ``--n`` camera
 records from it with ``make_synthetic.corrupt`` (the same corruption as the shipped file: 20 kfps,
 40 us exposure, 5 us jitter, 3 % baseline, 6 % multiplicative and 0.5 % read noise; seeds 1000,
 1001, ...), and fits each in ``coupled`` mode with ``fitting/exp6_kv.toml``'s settings, started *at the
@@ -18,7 +18,8 @@ The curves are synthetic (fitting/README.md); nothing here is measured data.
 
     python benchmarks/twin_ensemble.py --n 10                   # ~15-20 min on 2 cores
     python benchmarks/twin_ensemble.py --n 6 --start config     # ~4 min per record
-    python benchmarks/twin_ensemble.py --n 10 --start config --set 'model_error.method="none"' --tag no_term
+    python benchmarks/twin_ensemble.py --n 10 --start config --data-dx 8e-3 --set 'model_error.method="none"' \
+        --tag dx8_no_term        # the protocol alone: twins at the fit's dx, no resolution error to model
 """
 from __future__ import annotations
 
@@ -74,15 +75,18 @@ def main(argv=None):
     ap.add_argument("--start", choices=("truth", "config"), default="truth",
                     help="truth: coupled fit started at the truth; config: the shipped config as it is")
     ap.add_argument("--set", dest="extra", action="append", default=[],
-                    help="a fit-config override for every record, e.g. 'model_error.method=\"none\"' (the "
-                         "twins are made at the fit's dx, so they carry no resolution error, and a term "
-                         "estimated at each protocol's own start point would make their losses incomparable)")
+                    help="a fit-config override for every record, e.g. 'model_error.method=\"none\"' (with "
+                         "--data-dx at the fit's dx the twins carry no resolution error, and a term estimated "
+                         "at each protocol's own start point would make their losses incomparable)")
+    ap.add_argument("--data-dx", type=float, default=MS.DATA_DX,
+                    help=f"the twins' resolution [m] (default {MS.DATA_DX:g}, the shipped data's; the fits run at "
+                         f"{MS.FIT_DX:g}: give that to test the optimiser alone, without a resolution error)")
     ap.add_argument("--tag", default="", help="suffix of the results file")
     a = ap.parse_args(argv)
     name, cfg_name, free = CASES[a.model]
     scene, model, truth, _ = MS.TRUTH[name]
     t0 = time.perf_counter()
-    cfg, smodel, t_sim, rate, p_sensors, burnt = MS.simulate(scene, MS.scene_overrides(model, truth),
+    cfg, smodel, t_sim, rate, p_sensors, burnt = MS.simulate(scene, MS.scene_overrides(model, truth, a.data_dx),
                                                              t_end=5.6e-3 + MS.T_DATA[1] + 0.3e-3)
     t_ref = reflection_time(t_sim, p_sensors, smodel, cfg)
     C.log(f"truth simulated in {time.perf_counter() - t0:.0f} s (burnt {burnt:.3f})")
@@ -109,8 +113,8 @@ def main(argv=None):
                                             and abs(ti - truth["T_ign"]) <= 2 * si))
             rows.append(row)
             C.log(f"seed {seed}: {free} = {v:.4g} ({100 * row['rel_err']:+.1f} %, stderr {100 * s / v:.1f} %), "
-                  f"T_ign = {ti:.2f} +- {si:.2f} K, {rep['forward_evals']} evals, {row['wall_s']:.0f} s, "
-                  f"converged {rep['converged']}")
+                  f"T_ign = {ti:.2f} +- {si:.2f} K, loss {rep['loss']:.4f}, {rep['forward_evals']} evals, "
+                  f"{row['wall_s']:.0f} s, converged {rep['converged']} ({rep['reason']})")
     rel = [r["rel_err"] for r in rows]
     logs = [float(np.log(r[free] / truth[free])) for r in rows]
     summary = dict(n=len(rows), within_10pct=sum(r["within_10pct"] for r in rows),
@@ -122,7 +126,8 @@ def main(argv=None):
           f"{summary['within_2_stderr']}/{len(rows)}, spread (std of log) {summary['log_std']}, median GN "
           f"rel. stderr {summary['rel_stderr_median']:.3f}")
     out = dict(C.header(False), benchmark="twin_ensemble", definitions=__doc__, model=a.model, truth=truth,
-               start=a.start, free=[free, "T_ign"], overrides=a.extra, rows=rows, summary=summary)
+               start=a.start, free=[free, "T_ign"], data_dx_m=a.data_dx, overrides=a.extra, rows=rows,
+               summary=summary)
     tail = ("" if a.seed0 == 1000 else f"_seed{a.seed0}") + (f"_{a.tag}" if a.tag else "")
     C.write_json(out, os.path.join(HERE, "results", f"twin_ensemble_{a.model}_{a.start}{tail}.json"))
     return 0
