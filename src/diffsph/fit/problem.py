@@ -128,7 +128,7 @@ class Problem:
     def _targets(self):
         """Per experiment: the measured curve divided by its norm, and its weights (1/sigma or 1)."""
         ys = [jnp.asarray(e.curve.y / n) for e, n in zip(self.experiments, self.ynorm)]
-        return ys, [weights_from_sigma(self.sigma(k)) for k in range(len(self.experiments))]
+        return ys, list(self._weights())
 
     def model_fns(self, mode: str, remat: str = "step"):
         return [e.curve_fn(mode, self.names, remat) for e in self.experiments]
@@ -154,7 +154,7 @@ class Problem:
             return self._core[key]
         fns = self.model_fns(mode, remat)
         space, base = self.space, self.fit_baseline
-        ys = [jnp.asarray(e.curve.y / n) for e, n in zip(self.experiments, self.ynorm)]
+        ys = self._targets()[0]
 
         def core(k):
             def run(z, d, w):
