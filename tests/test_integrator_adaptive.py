@@ -115,3 +115,24 @@ def test_adaptive_step_estimate_is_from_above_and_within_a_few_times(logged):
     steps = res.summary["steps"]
     print(f"estimated {est}, taken {steps}")
     assert steps <= est <= 4 * steps
+
+
+def test_cfl_low_at_or_above_dt_aim_is_refused_with_one_line(x64):
+    from diffsph.base.errors import ConfigError
+    cfg = config.load_scene("sod", list(SOD) + ["numerics.cfl_low=0.95"])
+    with pytest.raises(ConfigError, match="cfl_low"):
+        build(cfg)
+
+
+def test_redo_from_below_keeps_the_band_where_cfl_low_0_does_not(x64):
+    """Hancock at cfl 0.9 on Sod: the signal rate falls by more than 1 - 0.8 / dt_aim within some steps
+    (the shock-strength term of the impedance); without the redo from below (``cfl_low = 0``) those steps
+    end below 0.8 x cfl (measured 0.784 x cfl at 900 particles), with it none does (0.801 x cfl, the same
+    653 steps, density L1 0.03 % apart)."""
+    base = ["numerics.particles=900", "run.t_end=0.2", 'numerics.predictor="hancock"', 'numerics.dt_mode="adaptive"',
+            "numerics.cfl=0.9", "numerics.cfl_limit=1.2"]
+    off = api.run(config.load_scene("sod", base + ["numerics.cfl_low=0"]), check=False).summary
+    on = api.run(config.load_scene("sod", base), check=False).summary
+    assert off["cfl_min"] < 0.8 * 0.9 <= on["cfl_min"], (off["cfl_min"], on["cfl_min"])
+    assert on["cfl_max"] <= 0.9 * (1 + 1e-12)
+    assert abs(on["l1_density"] / off["l1_density"] - 1.0) < 0.01, (on["l1_density"], off["l1_density"])

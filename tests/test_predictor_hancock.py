@@ -52,9 +52,9 @@ def test_hancock_adaptive_holds_courant_band_and_converges_on_sod(x64):
     for n in (225, 450, 900):
         s = _run(f"numerics.particles={n}", *HANCOCK, *ADAPTIVE_09).summary
         assert s["finite"], s["error"]
-        # measured cfl_min 0.78-0.81 x cfl at 450-1800: below the lagged predictor's 0.8 x cfl band (the
-        # rate grows within a step faster than dt_aim allows for at Courant 0.9), asserted as measured
-        assert 0.75 * 0.9 <= s["cfl_min"] and s["cfl_max"] <= 0.9 * (1 + 1e-12), (s["cfl_min"], s["cfl_max"])
+        # the band [cfl_low, 1] x cfl: a step whose signal rate fell within it (cfl_min was 0.78-0.81 x cfl
+        # before steps below cfl_low x cfl were redone) is redone with the step from its own rate
+        assert 0.8 * 0.9 <= s["cfl_min"] and s["cfl_max"] <= 0.9 * (1 + 1e-12), (s["cfl_min"], s["cfl_max"])
         errs.append(s["l1_density"])
     orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
     assert errs[0] > errs[1] > errs[2]

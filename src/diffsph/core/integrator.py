@@ -25,7 +25,11 @@ Choosing the step (``Model.dt_mode``):
       dt = min(dt_aim * cfl / rate, Model.dt)
 
   and a step whose measured C exceeds ``cfl`` is redone from the same state with dt from its own measured
-  rate (:data:`MAX_TRIES` attempts), so accepted steps have C <= cfl and C stays near dt_aim * cfl.
+  rate (:data:`MAX_TRIES` attempts), so accepted steps have C <= cfl and C stays near dt_aim * cfl. A step
+  whose C falls below ``cfl_low * cfl`` (the signal rate dropped by more than 1 - cfl_low / dt_aim within the
+  step, e.g. after a shock-strength spike of the impedance) is redone the same way, and the redo is kept when
+  it lies closer to cfl without passing it; so C stays in [cfl_low, 1] x cfl except where the cap
+  ``Model.dt`` holds the step down.
   Record times stay on their fixed grid ``k * t_rec``: each record is the linear interpolation in time of
   the records of the two states that bracket it (exact for the conserved totals; second order like the
   scheme). The run lands on ``t_end`` exactly: in the last snapshot interval the remaining time is split
@@ -243,10 +247,18 @@ def _adaptive_step(s, params, model, plan, land, t_land):
         c = _f64(jax.lax.stop_gradient(dt_p * sn.mem.rate))
         return sn, pl, c, dt_p
 
+    def redo(o):
+        # from s again with dt from the step's own measured rate, split afresh; a step above cfl is replaced
+        # by its redo, one below cfl_low x cfl only by a redo that is closer to cfl without passing it
+        r = attempt(o[0].mem.rate, -1.0)
+        take = (o[2] > model.cfl) | ((r[2] <= model.cfl) & (r[2] > o[2]))
+        return jax.tree.map(lambda a, b: jnp.where(take, a, b), r, o)
+
     out = attempt(s.mem.rate, plan)
     for _ in range(MAX_TRIES - 1):
-        # redo from s with dt from the rejected step's own measured rate, split afresh
-        out = jax.lax.cond(out[2] > model.cfl, lambda o: attempt(o[0].mem.rate, -1.0), lambda o: o, out)
+        # below the band only when the step was not held down by the cap (then a redo would be the same)
+        low = (out[2] < model.cfl_low * model.cfl) & (_f64(out[3]) < model.dt * (1.0 - 1e-9))
+        out = jax.lax.cond((out[2] > model.cfl) | low, redo, lambda o: o, out)
     sn, pl, _, dt_p = out
     return sn, pl, dt_p
 

@@ -137,6 +137,7 @@ class Model:
     dt_mode: str = "fixed"  # fixed | adaptive
     cfl: float = 0.0  # adaptive: no accepted step has a measured Courant number above it
     dt_aim: float = 0.95  # adaptive: the step aims at dt_aim * cfl from the last step's signal rate
+    cfl_low: float = 0.8  # adaptive: a step measured below cfl_low * cfl is redone with dt from its own rate
 
     @property
     def t_rec(self) -> float:

@@ -235,6 +235,10 @@ SCHEMA: dict[str, dict[str, Field]] = {
                      "it (steps aim at dt_aim x cfl; the gas verification tests hold at 0.5)", pos),
         "dt_aim": Field("float", 0.95, "adaptive: the step aims at dt_aim x cfl from the last step's signal rate, so that "
                         "the rate's growth over one step rarely forces a redo", lambda v: None if 0 < v <= 1 else "must be in (0, 1]"),
+        "cfl_low": Field("float", 0.8, "adaptive: a step whose measured Courant number falls below cfl_low x cfl (the "
+                         "signal rate dropped within the step) is redone with the step from its own rate, so that the "
+                         "measured number stays in [cfl_low, 1] x cfl (0 = no redo from below)",
+                         lambda v: None if 0 <= v < 1 else "must be in [0, 1)"),
         "dt_max": Field("float", 0.0, "adaptive: the largest step [s] (0 = the record interval)", nonneg),
         "cfl_limit": Field("float", 0.5, "run is flagged if the measured Courant number exceeds this (the adaptive step "
                            "keeps it at or below cfl: set cfl_limit above cfl, e.g. 0.75 with cfl 0.5)", pos),

@@ -107,7 +107,10 @@ def steps_estimate(cfg, dt_max: float, model: Model) -> int:
 def step_rule(cfg) -> dict:
     """The :class:`~diffsph.core.model.Model` fields of the time-step rule."""
     n = cfg["numerics"]
-    return dict(dt_mode=dt_mode(cfg), cfl=n["cfl"], dt_aim=n["dt_aim"])
+    if dt_mode(cfg) == "adaptive" and n["cfl_low"] >= n["dt_aim"]:
+        raise ConfigError(f"numerics.cfl_low = {n['cfl_low']} must be below numerics.dt_aim = {n['dt_aim']} "
+                          "(otherwise every adaptive step is redone)")
+    return dict(dt_mode=dt_mode(cfg), cfl=n["cfl"], dt_aim=n["dt_aim"], cfl_low=n["cfl_low"])
 
 
 def gas_state(x, xf, rho, vel, u, theta, gm, bc, x_min, x_max, dtype):
