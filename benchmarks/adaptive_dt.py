@@ -12,7 +12,8 @@ Parts (``--parts``, all by default):
              density L1 (log-log interpolation along the adaptive rows: time to equal error).
 ``exp6``     ``exp6_inert`` to 25 ms at the scene's dx (4 mm): wall, steps, p5 (S8), T5 (S7), max T_d and the
              measured Courant number over the run (``cfl_min``/``cfl_max`` of ``run --json``); fixed at
-             today's cfl 0.2 against adaptive. One run each (long).
+             today's cfl 0.2 against adaptive. One run each (long); ``--exp6-rounds N``: N runs each in this
+             process, order alternated, cold (first, with compilation) and warm (median of the rest) ratios.
 ``fit``      one coupled exp6 fit evaluation, fixed vs adaptive/replayed (``adaptive_dt_fit.py --parts eval``,
              in this process).
 
@@ -157,33 +158,50 @@ EXP6_VARIANTS = {
 }
 
 
-def part_exp6(variants=("fixed", "adaptive")):
-    """``exp6_inert`` to 25 ms at the scene's dx, one run per variant (wall with compile; ``run_wall_s``
-    without the first interval's compile), each compared with ``fixed``."""
+def part_exp6(variants=("fixed", "adaptive"), rounds=1):
+    """``exp6_inert`` to 25 ms at the scene's dx, each variant compared with ``fixed``.
+
+    ``rounds`` = 1: one run per variant (wall with compile; ``run_wall_s`` without the first interval's
+    compile). ``rounds`` > 1: every variant ``rounds`` times in this process, the order reversed every other
+    round; the first run of a variant is its cold one (with compilation), the others warm (compiled code
+    reused), and the speed-ups are ratios of the medians of each (side by side in one run)."""
     from diffsph.host import api
     from diffsph.scenes.load import load_scene
 
-    rows = {}
-    for mode in ("fixed",) + tuple(v for v in variants if v != "fixed"):
-        ov = EXP6 + EXP6_VARIANTS[mode]()
-        cfg = load_scene("exp6_inert", ov)
-        t0 = time.perf_counter()
-        res = api.run(cfg, check=False)
-        wall = time.perf_counter() - t0
-        s = res.summary
-        row = dict(mode=mode, overrides=ov, dx=cfg["numerics"]["dx"], cfl=cfg["numerics"]["cfl"],
-                   **_res_row(res, dict(wall_s=wall, run_wall_s=res.wall_s, compile_s=res.compile_s)))
-        for k in ("p5_Pa", "T5_K", "max_particle_temperature_K", "t_reflection_s", "shock_mach"):
-            row[k] = s.get(k)
-        rows[mode] = row
-        C.log(json.dumps({k: row.get(k) for k in ("mode", "steps", "wall_s", "p5_Pa", "T5_K",
-                                                   "max_particle_temperature_K", "cfl_min", "cfl_max", "error")}))
+    modes = ("fixed",) + tuple(v for v in variants if v != "fixed")
+    rows, walls = {}, {m: [] for m in modes}
+    for rnd in range(max(1, rounds)):
+        for mode in (modes if rnd % 2 == 0 else modes[::-1]):
+            ov = EXP6 + EXP6_VARIANTS[mode]()
+            cfg = load_scene("exp6_inert", ov)
+            t0 = time.perf_counter()
+            res = api.run(cfg, check=False)
+            wall = time.perf_counter() - t0
+            walls[mode].append(wall)
+            s = res.summary
+            row = dict(mode=mode, overrides=ov, dx=cfg["numerics"]["dx"], cfl=cfg["numerics"]["cfl"],
+                       **_res_row(res, dict(wall_s=wall, run_wall_s=res.wall_s, compile_s=res.compile_s)))
+            for k in ("p5_Pa", "T5_K", "max_particle_temperature_K", "t_reflection_s", "shock_mach"):
+                row[k] = s.get(k)
+            if mode not in rows:
+                rows[mode] = row
+            C.log(json.dumps({k: row.get(k) for k in ("mode", "steps", "p5_Pa", "T5_K", "max_particle_temperature_K",
+                                                       "cfl_min", "cfl_max", "error")} | dict(round=rnd, wall_s=wall)))
+    if rounds > 1:
+        for mode in modes:
+            w = walls[mode]
+            rows[mode]["walls_s"] = w
+            rows[mode]["cold_wall_s"] = w[0]
+            rows[mode]["warm_wall_median_s"] = float(sorted(w[1:])[len(w[1:]) // 2]) if len(w) > 1 else None
     f = rows["fixed"]
     compare = {}
     for mode, a in rows.items():
         if mode == "fixed":
             continue
         cmp = dict(speedup=f["wall_s"] / a["wall_s"], steps_ratio=f["steps"] / max(1, a["steps"]))
+        if rounds > 1:
+            cmp["speedup_cold"] = f["cold_wall_s"] / a["cold_wall_s"]
+            cmp["speedup_warm_median"] = f["warm_wall_median_s"] / a["warm_wall_median_s"]
         for k in ("p5_Pa", "T5_K"):
             if f.get(k) and a.get(k):
                 cmp[f"{k}_rel_diff"] = abs(a[k] - f[k]) / abs(f[k])
@@ -191,8 +209,10 @@ def part_exp6(variants=("fixed", "adaptive")):
             cmp["max_Td_diff_K"] = a["max_particle_temperature_K"] - f["max_particle_temperature_K"]
         cmp["courant_band_ok"] = bool(a["cfl_min"] is not None and a["cfl_min"] >= 0.8 * a["cfl"]
                                       and a["cfl_max"] <= a["cfl"] * (1 + 1e-12))
+        cmp["cfl_min_over_cfl"] = None if a["cfl_min"] is None else a["cfl_min"] / a["cfl"]
         compare[mode] = cmp
     rows["compare"] = compare["adaptive"] if list(compare) == ["adaptive"] else compare
+    rows["rounds"] = rounds
     return rows
 
 
@@ -204,6 +224,8 @@ def main(argv=None):
     ap.add_argument("--out", default=OUT)
     ap.add_argument("--adaptive-cfl", type=float, default=None,
                     help="the adaptive rows' cfl (cfl_limit 1.5x it; default 0.5 as in ADAPTIVE)")
+    ap.add_argument("--exp6-rounds", type=int, default=1,
+                    help="exp6: runs per variant in this process, order alternated (first cold, the rest warm)")
     ap.add_argument("--variants", default="fixed,adaptive",
                     help=f"the diffsph variants, comma-separated: riemann {sorted(VARIANTS)}, exp6 {sorted(EXP6_VARIANTS)}")
     a = ap.parse_args(argv)
@@ -226,7 +248,7 @@ def main(argv=None):
         res["riemann"] = part_riemann(a.repeats, a.peers, tuple(v for v in variants if v in VARIANTS))
         C.write_json(res, a.out)
     if "exp6" in parts:
-        res["exp6"] = part_exp6(tuple(v for v in variants if v in EXP6_VARIANTS))
+        res["exp6"] = part_exp6(tuple(v for v in variants if v in EXP6_VARIANTS), a.exp6_rounds)
         C.write_json(res, a.out)
     if "fit" in parts:
         import adaptive_dt_fit

@@ -52,7 +52,8 @@ def _summary(rep):
                 fit_wall_s=rep["wall_s"], inert_wall_s=e["inert_wall_s"], inert_cached=e["inert_cached"],
                 profile_wall_s=rep.get("profile_wall_s"), start=rep.get("start"), stages=st, params=rep["params"],
                 stderr=rep["stderr"], loss=rep["loss"], forward_evals=rep["forward_evals"],
-                issues=[i["kind"] for i in rep.get("issues", [])], screen=rep.get("profile_screen"))
+                issues=[i["kind"] for i in rep.get("issues", [])], screen=rep.get("profile_screen"),
+                intervals=rep.get("intervals"), reduced_chi2=rep.get("reduced_chi2"))
 
 
 def part_cli(C, config, extra, cache):

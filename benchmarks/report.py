@@ -574,9 +574,10 @@ def section_fit(resdir, repo_results, fit_costs):
                "the shipped corruption, each fitted; not re-run by this command):", "",
                table(["id", "file", "command", "date", "start", "records", "within 10 %", "relative errors"],
                      [[anchor(f"ensemble-{f[len('twin_ensemble_'):-5].replace('_', '-')}"), f"`{f}`", f"`{d.get('command')}`",
-                       d.get("date"), d.get("start", "truth"), d["summary"]["n"],
-                       f"{d['summary']['within_10pct']}/{d['summary']['n']}",
-                       ", ".join(f"{100 * r['rel_err']:+.1f} %" for r in d["rows"])] for f, d in ens]), ""]
+                       d.get("date"), d.get("start", "truth"), _ens_summary(d)["n"],
+                       f"{_ens_summary(d)['within_10pct']}/{_ens_summary(d)['n']}",
+                       ", ".join(f"{100 * r['rel_err']:+.1f} %" if r.get("rel_err") is not None else "–"
+                                 for r in d["rows"])] for f, d in ens]), ""]
     if not rows:
         md.append("**Pending.** The fitting engineer's outputs (`benchmarks/results/fit_*.json` with frozen / coupled / "
                   "frozen + coupled-polish twin-data fits) are missing or hold no twin fit, so no number is reported.")
@@ -774,9 +775,19 @@ def _s8_section(W, pre):
 
 
 # ---------------------------------------------------------------------------------------------
-STEP_LABELS = {"fixed": "lagged, fixed cfl 0.3 (scene default)", "adaptive": "lagged, adaptive cfl 0.5",
+STEP_LABELS = {"fixed": "lagged, fixed cfl 0.3 (exp6: 0.2; the scenes' default)", "adaptive": "lagged, adaptive cfl 0.5",
                "hancock_fixed": "Hancock, fixed cfl 2.0", "hancock_mc_fixed": "Hancock + MC, fixed cfl 2.0",
                "hancock_adaptive": "Hancock, adaptive cfl 0.9", "hancock_mc_adaptive": "Hancock + MC, adaptive cfl 0.9"}
+
+
+def _ens_summary(d):
+    """A twin ensemble's record count and how many landed within 10 %: its ``summary``, or counted from its
+    rows where the file has none (an ensemble stopped before its end, its rows read from the log)."""
+    s = d.get("summary")
+    if s and "n" in s and "within_10pct" in s:
+        return s
+    errs = [r.get("rel_err") for r in d.get("rows", [])]
+    return dict(n=len(errs), within_10pct=sum(1 for e in errs if e is not None and abs(e) <= 0.1))
 
 
 def section_step(repo_results):
@@ -815,19 +826,28 @@ def section_step(repo_results):
         md.append("")
     if E is not None and E.get("exp6"):
         ex = E["exp6"]
-        md += [f"`exp6_inert` to 25 ms at the scene's dx (4 mm): `{E.get('command')}` at {E.get('date')} (one run "
-               "each; wall includes compilation).", ""]
+        rounds = int(ex.get("rounds") or 1)
+        how = ("one run each; wall includes compilation" if rounds == 1 else
+               f"{rounds} runs each in one process, order alternated: cold = the first (with compilation), "
+               "warm = the median of the others; speed-ups are ratios to the fixed row's")
+        md += [f"`exp6_inert` to 25 ms at the scene's dx (4 mm): `{E.get('command')}` at {E.get('date')} ({how}).", ""]
         erows = []
         for k, r in ex.items():
-            if k == "compare":
+            if k == "compare" or not isinstance(r, dict):
                 continue
             c = ex["compare"].get(k, {}) if isinstance(ex.get("compare"), dict) else {}
-            erows.append([anchor(f"step-exp6_inert-{k}"), STEP_LABELS.get(k, k), r["steps"], f3(r["wall_s"]),
-                          f3(c.get("speedup")) if c else "1", f3(r.get("cfl_min")), f3(r.get("cfl_max")),
-                          f3(r.get("p5_Pa")), f3(r.get("T5_K")), f3(r.get("max_particle_temperature_K"), ".6g"),
-                          f3(c.get("max_Td_diff_K")) if c else "0"])
-        md.append(table(["id", "variant", "steps", "wall s", "speed-up", "Courant min", "Courant max", "p5 Pa",
-                         "T5 K", "max T_d K", "max T_d - fixed K"], erows))
+            row = [anchor(f"step-exp6_inert-{k}"), STEP_LABELS.get(k, k), r["steps"], f3(r["wall_s"]),
+                   f3(c.get("speedup")) if c else "1"]
+            if rounds > 1:
+                row += [f3(r.get("warm_wall_median_s")), f3(c.get("speedup_warm_median")) if c else "1"]
+            row += [f3(r.get("cfl_min")), f3(r.get("cfl_max")), f3(r.get("p5_Pa")), f3(r.get("T5_K")),
+                    f3(r.get("max_particle_temperature_K"), ".6g"), f3(c.get("max_Td_diff_K")) if c else "0"]
+            erows.append(row)
+        head = ["id", "variant", "steps", "wall s" + (" (cold)" if rounds > 1 else ""),
+                "speed-up" + (" (cold)" if rounds > 1 else "")]
+        if rounds > 1:
+            head += ["wall s (warm)", "speed-up (warm)"]
+        md.append(table(head + ["Courant min", "Courant max", "p5 Pa", "T5 K", "max T_d K", "max T_d - fixed K"], erows))
         md.append("")
     return md
 
