@@ -52,8 +52,8 @@ def test_hancock_adaptive_holds_courant_band_and_converges_on_sod(x64):
     for n in (225, 450, 900):
         s = _run(f"numerics.particles={n}", *HANCOCK, *ADAPTIVE_09).summary
         assert s["finite"], s["error"]
-        # the band [cfl_low, 1] x cfl: a step whose signal rate fell within it (cfl_min was 0.78-0.81 x cfl
-        # before steps below cfl_low x cfl were redone) is redone with the step from its own rate
+        # the band [cfl_low, 1] x cfl (cfl_min was 0.78-0.81 x cfl before a step measured below cfl_low x cfl
+        # was redone with the step from its own rate)
         assert 0.8 * 0.9 <= s["cfl_min"] and s["cfl_max"] <= 0.9 * (1 + 1e-12), (s["cfl_min"], s["cfl_max"])
         errs.append(s["l1_density"])
     orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
