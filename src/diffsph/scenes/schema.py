@@ -230,7 +230,8 @@ SCHEMA: dict[str, dict[str, Field]] = {
                               "number in [0.8, 1] x cfl (docs/design.md, benchmarks/adaptive_dt.py) with cfl = 0.5 and "
                               "cfl_limit = 0.75, but is not the default: tried as the default, the README's tests "
                               "pass, but reverse-mode gradients through whole runs need the fixed step, the dusty waves "
-                              "lose 21 % of their gas amplitude at 0.5 (the rate does not see the drag) and the av "
+                              "lose 21 % of their gas amplitude at 0.5 (the lagged predictor's stability edge; -0.33 % at "
+                              "0.45) and the av "
                               "scheme fails on Sod at 100 particles (docs/design.md, 'The time step')"),
         "cfl": Field("float", 0.3, "Courant number: fixed: of the a-priori bound (the tube scenes set 0.2: the reflected "
                      "shock meeting the contact makes states the bound misses); adaptive: no step is accepted above "
