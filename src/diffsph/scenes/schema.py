@@ -228,11 +228,10 @@ SCHEMA: dict[str, dict[str, Field]] = {
                          note="the paper does not state its time-step rule; fixed (the default) is one step from the "
                               "exact-solution states with a 1.5 margin; adaptive holds every step's measured Courant "
                               "number in [0.8, 1] x cfl (docs/design.md, benchmarks/adaptive_dt.py) with cfl = 0.5 and "
-                              "cfl_limit = 0.75, but is not the default: tried as the default, the README's tests "
-                              "pass, but reverse-mode gradients through whole runs need the fixed step, the dusty waves "
-                              "lose 21 % of their gas amplitude at 0.5 (the lagged predictor's stability edge; -0.33 % at "
-                              "0.45) and the av "
-                              "scheme fails on Sod at 100 particles (docs/design.md, 'The time step')"),
+                              "cfl_limit = 0.75, but is not the default: tried as the default, reverse-mode gradients "
+                              "through whole runs need the fixed step, and the dusty waves lose 21 % of their gas "
+                              "amplitude at 0.5, the lagged predictor's stability edge (-0.33 % at 0.45; docs/design.md, "
+                              "'The time step')"),
         "cfl": Field("float", 0.3, "Courant number: fixed: of the a-priori bound (the tube scenes set 0.2: the reflected "
                      "shock meeting the contact makes states the bound misses); adaptive: no step is accepted above "
                      "it (steps aim at dt_aim x cfl; the gas verification tests hold at 0.5)", pos),
