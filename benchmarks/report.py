@@ -574,10 +574,9 @@ def section_fit(resdir, repo_results, fit_costs):
                "the shipped corruption, each fitted; not re-run by this command):", "",
                table(["id", "file", "command", "date", "start", "records", "within 10 %", "relative errors"],
                      [[anchor(f"ensemble-{f[len('twin_ensemble_'):-5].replace('_', '-')}"), f"`{f}`", f"`{d.get('command')}`",
-                       d.get("date"), d.get("start", "truth"), _ens_summary(d)["n"],
-                       f"{_ens_summary(d)['within_10pct']}/{_ens_summary(d)['n']}",
+                       d.get("date"), d.get("start", "truth"), s["n"], f"{s['within_10pct']}/{s['n']}",
                        ", ".join(f"{100 * r['rel_err']:+.1f} %" if r.get("rel_err") is not None else "–"
-                                 for r in d["rows"])] for f, d in ens]), ""]
+                                 for r in d["rows"])] for f, d, s in ((f, d, _ens_summary(d)) for f, d in ens)]), ""]
     if not rows:
         md.append("**Pending.** The fitting engineer's outputs (`benchmarks/results/fit_*.json` with frozen / coupled / "
                   "frozen + coupled-polish twin-data fits) are missing or hold no twin fit, so no number is reported.")
