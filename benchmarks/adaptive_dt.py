@@ -28,6 +28,7 @@ import argparse
 import json
 import math
 import os
+import statistics
 import sys
 import tempfile
 import time
@@ -164,7 +165,8 @@ def part_exp6(variants=("fixed", "adaptive"), rounds=1):
     ``rounds`` = 1: one run per variant (wall with compile; ``run_wall_s`` without the first interval's
     compile). ``rounds`` > 1: every variant ``rounds`` times in this process, the order reversed every other
     round; the first run of a variant is its cold one (with compilation), the others warm (compiled code
-    reused), and the speed-ups are ratios of the medians of each (side by side in one run)."""
+    reused); the cold speed-up is the ratio of the first runs, the warm one that of the medians of the
+    others (side by side in one run)."""
     from diffsph.host import api
     from diffsph.scenes.load import load_scene
 
@@ -192,7 +194,7 @@ def part_exp6(variants=("fixed", "adaptive"), rounds=1):
             w = walls[mode]
             rows[mode]["walls_s"] = w
             rows[mode]["cold_wall_s"] = w[0]
-            rows[mode]["warm_wall_median_s"] = float(sorted(w[1:])[len(w[1:]) // 2]) if len(w) > 1 else None
+            rows[mode]["warm_wall_median_s"] = float(statistics.median(w[1:])) if len(w) > 1 else None
     f = rows["fixed"]
     compare = {}
     for mode, a in rows.items():
