@@ -40,11 +40,16 @@ def rough(z):
 
 
 def fd_confirm(fun):
-    """Central differences with steps h_z in z (the resolution Jacobian's contract)."""
+    """Central differences with steps h_z in z, (p,) along the axes or (p, p) a step covariance along its
+    principal axes (the resolution Jacobian's contract, diffsph.fit.problem._central)."""
     def J(z, args, h):
-        E = jnp.diag(h)
+        if h.ndim == 1:
+            E = jnp.diag(h)
+        else:
+            lam, Q = jnp.linalg.eigh(h)
+            E = (Q * jnp.sqrt(lam)[None, :]).T
         R = jax.vmap(fun)(jnp.concatenate([z[None] + E, z[None] - E]))
-        return ((R[:2] - R[2:]) / (2.0 * h[:, None])).T
+        return jnp.linalg.solve(E, 0.5 * (R[:2] - R[2:])).T
     return jax.jit(J)
 
 
@@ -103,3 +108,127 @@ def test_stderr_of_the_stopping_test_is_the_gauss_newton_error(sigma_known):
     np.testing.assert_allclose(m["se_z"], u.stderr_z, rtol=1e-10)
     h = -np.linalg.lstsq(J, r, rcond=None)[0]
     assert m["step"] == pytest.approx(np.max(np.abs(h) / u.stderr_z), rel=1e-10)
+
+
+def _valley_toy(beta=0.05):
+    """A correlated pair (correlation -0.9994: a long valley) with a cubic term across the valley, zero with
+    its derivatives at the least-squares optimum of the linear part (so that point stays the optimum)."""
+    rng = np.random.default_rng(3)
+    x = np.linspace(0.0, 1.0, 100)
+    A2 = np.stack([x, x + 0.03 * np.sin(7.0 * x)], axis=1) * 4.0
+    y = A2 @ np.array([1.0, -0.5]) + rng.standard_normal(100)
+    t_ls = np.linalg.lstsq(A2, y, rcond=None)[0]
+    w, V = np.linalg.eigh(np.linalg.inv(A2.T @ A2))
+    u = V[:, 0] / np.sqrt(w[0])  # the across-valley coordinate, in units of its own standard error
+    b = rng.standard_normal(100)
+
+    def f(z):
+        return jnp.asarray(A2) @ z - jnp.asarray(y) + beta * jnp.asarray(b) * jnp.dot(jnp.asarray(u), z - t_ls) ** 3
+    return f, A2, t_ls
+
+
+def test_principal_axis_differences_of_a_linear_model_are_its_exact_jacobian():
+    """problem._central with a step covariance: differences along its principal axes, mapped back to the
+    coordinates (J = (E^{-1} D)^T), give the Jacobian of a linear model to round-off, block by block."""
+    from diffsph.fit.problem import _central
+
+    rng = np.random.default_rng(5)
+    B = [rng.standard_normal((7, 3)), rng.standard_normal((5, 3))]
+    cols = [np.array([0, 1]), np.array([0, 2])]  # a shared coordinate and one of each block's own
+    parts = [lambda z, d, B=B[k], c=cols[k]: jnp.asarray(B[:, :2]) @ z[c] + 1.0 for k in range(2)]
+    S = np.array([[4.0, -1.9, 0.3], [-1.9, 1.0, 0.0], [0.3, 0.0, 0.5]]) * 1e-2  # correlated steps
+    z = jnp.asarray([0.3, -0.2, 1.1])
+    J = np.asarray(_central(parts, cols, z, (None, None), jnp.asarray(S), "vmap"))
+    exact = np.zeros((12, 3))
+    exact[:7, [0, 1]] = B[0][:, :2]
+    exact[7:, [0, 2]] = B[1][:, :2]
+    np.testing.assert_allclose(J, exact, rtol=0, atol=1e-12)
+
+
+def test_confirming_differences_along_the_principal_axes_see_a_curved_valley_at_its_optimum():
+    """At the optimum of a long valley with a cubic term across it, axis steps of 0.3 marginal standard
+    errors cross the narrow direction ~40 of its own standard errors wide: their truncation error turns
+    the Jacobian, and the test predicts a chi^2 decrease of ~0.25 where there is none. Steps of 0.3
+    standard errors along the covariance's principal axes predict none (< 0.01), and their standard
+    errors are the exact Jacobian's."""
+    from diffsph.fit.optimize import stopping
+    from diffsph.fit.optimize.lm import _LMModel
+
+    f, A2, t_ls = _valley_toy()
+    z = jnp.asarray(t_ls)
+    r = np.asarray(f(z))
+    F = 0.5 * float(r @ r)
+    J0 = np.asarray(jax.jacfwd(f)(z))
+    m0 = stopping.measure(_LMModel(J0, r, np.sum(J0 * J0, axis=0)), F, StatTest())
+    conf = fd_confirm(f)
+    out = {}
+    for axes, h in (("coordinate", 0.3 * m0["se_z"]), ("principal", 0.09 * m0["cov_z"])):
+        J = np.asarray(conf(z, None, jnp.asarray(h)))
+        out[axes] = (stopping.measure(_LMModel(J, r, np.sum(J * J, axis=0)), F, StatTest()), J)
+    assert out["coordinate"][0]["dchi2_pred"] > 0.1  # the trap of axis steps is real
+    assert out["principal"][0]["dchi2_pred"] < 0.01
+    np.testing.assert_allclose(out["principal"][0]["se_z"], m0["se_z"], rtol=0.02)
+
+
+def test_realised_decrease_test_ends_a_fit_the_roughness_stalls_where_no_step_lowers_chi2():
+    """A rough toy whose roughness (amplitude 0.005 in the residuals, on 0.1 standard errors) stalls LM
+    ~0.25 standard errors from the smooth optimum: with the resolution Jacobian alone it ends
+    ``no_progress`` (the predicted decrease, ~0.05, is the roughness). With the realised-decrease test it
+    ends ``chi2_realised`` at a point whose loss is within 0.01 of chi^2 of the lowest loss on a fine grid
+    over +-1 standard error: no further step could matter."""
+    se = SE_LS
+    d = 0.1 * se
+
+    def f(z):
+        return (jnp.asarray(A) @ z - jnp.asarray(Y) + 0.005 * jnp.sin(z[0] / d[0] + jnp.asarray(PHI))
+                + 0.005 * jnp.sin(z[1] / d[1] + 2.0 * jnp.asarray(PHI)))
+
+    loss = jax.jit(jax.vmap(lambda z: 0.5 * jnp.sum(f(z) ** 2)))
+    z0 = THETA_LS + np.array([2.0, 1.0]) * se
+    plain = minimize("lm", f, z0, max_iter=50, tol=1e-8, gtol=1e-10,
+                     options={"stat": StatTest(confirm=fd_confirm(f))})
+    assert not plain.converged and plain.reason == "no_progress"
+    res = minimize("lm", f, z0, max_iter=50, tol=1e-8, gtol=1e-10,
+                   options={"stat": StatTest(confirm=fd_confirm(f), line=lambda Z, a: loss(Z))})
+    assert res.converged and res.reason == "chi2_realised", res.convergence
+    c = res.convergence
+    assert c["test"].startswith("realised") and c["value"] <= c["threshold"] == 0.01
+    assert len(c["line"]["dchi2"]) == 4 and max(c["line"]["dchi2"]) <= 0.01
+    g = np.linspace(-1.0, 1.0, 201)
+    G = np.array([[THETA_LS[0] + a * se[0], THETA_LS[1] + b * se[1]] for a in g for b in g])
+    assert 2.0 * (res.loss - float(np.min(loss(jnp.asarray(G))))) < 0.01
+    assert np.all(np.abs(res.z - THETA_LS) / se < 0.35)
+
+
+def test_realised_decrease_test_does_not_stop_a_fit_stalled_far_from_the_optimum():
+    """The stalled toy of the test above (a dip 5 standard errors out) with the realised-decrease test on:
+    the linear model there promises far more than 1 of chi^2, so the test does not apply, and the fit
+    still ends within 0.1 standard errors of the optimum."""
+    loss = jax.jit(jax.vmap(lambda z: 0.5 * jnp.sum(rough(z) ** 2)))
+    z0 = THETA_LS + np.array([5.0 * SE_LS[0], 0.0])
+    res = minimize("lm", rough, z0, max_iter=50, tol=1e-8, gtol=1e-10,
+                   options={"stat": StatTest(confirm=fd_confirm(rough), line=lambda Z, a: loss(Z))})
+    assert res.converged and res.reason in ("gn_step", "chi2_decrease"), res.convergence
+    assert np.all(np.abs(res.z - THETA_LS) / SE_LS < 0.1), (res.z - THETA_LS) / SE_LS
+
+
+def test_no_statistical_or_realised_stop_on_a_fit_stalled_two_stderr_out_in_a_finely_rough_loss():
+    """A roughness of amplitude 0.02 on 0.01 standard errors traps LM 2 standard errors from the optimum.
+    A local derivative there is the roughness's (its errors ~15x too small), so resolution steps that
+    start from it see the roughness too, and grow only ~2x a round: before the steps followed the errors
+    to 1.5x in up to five rounds, the principal-axis model there predicted 0.03 of chi^2 and the
+    realised-decrease test called the stalled fit converged. Now neither test passes there."""
+    d = 0.01 * SE_LS
+
+    def f(z):
+        return (jnp.asarray(A) @ z - jnp.asarray(Y) + 0.02 * jnp.sin(z[0] / d[0] + jnp.asarray(PHI))
+                + 0.02 * jnp.sin(z[1] / d[1] + 2.0 * jnp.asarray(PHI)))
+
+    loss = jax.jit(jax.vmap(lambda z: 0.5 * jnp.sum(f(z) ** 2)))
+    z0 = THETA_LS + np.array([2.0, 1.0]) * SE_LS
+    for axes in ("principal", "coordinate"):
+        res = minimize("lm", f, z0, max_iter=60, tol=1e-8, gtol=1e-10,
+                       options={"stat": StatTest(axes=axes, confirm=fd_confirm(f), line=lambda Z, a: loss(Z))})
+        assert np.any(np.abs(res.z - THETA_LS) / SE_LS > 1.5)  # the trap is real
+        assert not res.converged, (axes, res.reason, res.convergence)
+        assert res.convergence["dchi2_pred"] > 1.0  # and the resolution model says how far it is

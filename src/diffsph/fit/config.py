@@ -48,6 +48,10 @@ Layout (every key but the experiments' ``name``/``scene``/``curve`` has a defaul
     stop_chi2 = 0.01             #   or the predicted chi^2 decrease below 0.01, confirmed with central
     stop_resolution = 0.3        #   differences at 0.3 standard errors (diffsph.fit.optimize.stopping);
                                  #   "relative": only the tol/gtol tests
+    stop_axes = "principal"      #   those differences along the covariance's principal axes ("coordinate":
+                                 #   each parameter alone)
+    stop_line_chi2 = 1.0         #   where the linear model fails (predicted decrease <= 1 but not realised):
+                                 #   the loss along the Gauss-Newton step ("chi2_realised")
 
     [polish]                     # the coupled stage of mode = "frozen+coupled"
     method = "lm"
@@ -183,6 +187,16 @@ def _opt_keys(max_iter, tol, gtol, lambda0):
         "stop_resolution": Key("float", 0.3, "LM: central-difference step, in standard errors, of the Jacobian "
                                "that confirms a statistical stop (the loss's slope on the scale the data resolve)",
                                _pos),
+        "stop_axes": Key("str", "principal", "LM: the directions of the confirming central differences: "
+                         "principal (the covariance's principal axes, each at stop_resolution standard errors "
+                         "along its own axis: a correlated pair's valley sampled at the valley's scale) | "
+                         "coordinate (each parameter alone, at its marginal standard error)",
+                         choices=("principal", "coordinate")),
+        "stop_line_chi2": Key("float", 1.0, "LM: where the statistical test fails on the resolution Jacobian with a "
+                              "predicted chi^2 decrease at most this, the loss is evaluated along the Gauss-Newton "
+                              "step (1/8, 1/4, 1/2, 1): converged ('chi2_realised') if no point lowers chi^2 by "
+                              "stop_chi2, else the best point is the next step; 0 switches the test off",
+                              _nonneg),
     }
 
 

@@ -113,7 +113,9 @@ def _options(method, s, prob=None, stage=None):
         if s["stop"] == "statistical" and prob is not None:
             opt["stat"] = StatTest(sigma_known=prob.sigma_known, n_linear=prob.n_linear, step_tol=s["stop_step"],
                                    chi2_tol=s["stop_chi2"], resolution=s["stop_resolution"],
-                                   confirm=prob.resolution_jac(stage))
+                                   axes=s["stop_axes"], confirm=prob.resolution_jac(stage),
+                                   line=prob.loss_batch(stage) if s["stop_line_chi2"] > 0 else None,
+                                   line_chi2=s["stop_line_chi2"])
         return opt
     return {}
 

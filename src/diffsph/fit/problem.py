@@ -35,19 +35,48 @@ __all__ = ["Problem"]
 FD_BATCH = {"frozen": "vmap", "coupled": "loop"}
 
 
+#: the smallest step variance along a principal axis of a block, relative to the block's largest: a step
+#: covariance with a condition number above 1e6 (step lengths 1e3 apart) is floored there
+_AXIS_FLOOR = 1e-6
+
+
+def _block_steps(S, c):
+    """The step vectors (rows, (n_c, n_c), in the coordinates ``c``) of one block for a step covariance
+    ``S`` (p, p): its principal axes, ``e_j = sqrt(lambda_j) q_j`` with ``S[c, c] = Q diag(lambda) Q^T``
+    (eigenvalues floored at :data:`_AXIS_FLOOR` times the largest)."""
+    lam, Q = jnp.linalg.eigh(S[np.ix_(c, c)])
+    lam = jnp.maximum(lam, _AXIS_FLOOR * jnp.max(lam))
+    return (Q * jnp.sqrt(lam)[None, :]).T
+
+
 def _central(parts, cols, z, data, h_all, batch: str = "vmap"):
-    """Central-difference Jacobian (m, p) of the stacked residual blocks ``parts[k](z, data[k])`` with steps
-    ``h_all`` in z; block k only in its columns ``cols[k]``, its 2 p_k runs as one batch (``batch``:
-    ``"vmap"``, ``"map"`` or ``"loop"``, :data:`FD_BATCH`)."""
+    r"""Central-difference Jacobian (m, p) of the stacked residual blocks ``parts[k](z, data[k])``; block k
+    only in its columns ``cols[k]``, its 2 p_k runs as one batch (``batch``: ``"vmap"``, ``"map"`` or
+    ``"loop"``, :data:`FD_BATCH`).
+
+    ``h_all`` (p,): steps along the coordinate axes of z. ``h_all`` (p, p): a step *covariance* S; block k
+    differences along the principal axes of its marginal ``S[c, c]`` (:func:`_block_steps`), each with
+    its own length, and maps back to coordinates: with the step vectors as the rows of E and
+    ``D_j = (r(z + e_j) - r(z - e_j)) / 2 ~ J_c e_j``, ``J_c = (E^{-1} D)^T``. Where two parameters are
+    strongly correlated (a valley of the loss along a combination of them), axis steps of one marginal
+    standard error sample the valley's direction only through the small difference of two nearly
+    parallel columns; steps along the axes of S sample it at its own scale."""
     p = z.shape[0]
     blocks = []
     for k, r in enumerate(parts):
         c = cols[k]
-        h = h_all[c]
-        E = jnp.eye(p, dtype=z.dtype)[c] * h[:, None]
+        if jnp.ndim(h_all) == 1:
+            h = h_all[c]
+            E = jnp.eye(p, dtype=z.dtype)[c] * h[:, None]
+        else:
+            Ec = _block_steps(h_all, c)
+            E = jnp.zeros((len(c), p), z.dtype).at[:, c].set(Ec)
         Z = jnp.concatenate([z[None, :] + E, z[None, :] - E])
         R = batch_map(lambda zz, k=k, r=r: r(zz, data[k]), Z, batch)
-        Jk = ((R[: len(c)] - R[len(c):]) / (2.0 * h[:, None])).T
+        if jnp.ndim(h_all) == 1:
+            Jk = ((R[: len(c)] - R[len(c):]) / (2.0 * h[:, None])).T
+        else:
+            Jk = jnp.linalg.solve(Ec, 0.5 * (R[: len(c)] - R[len(c):])).T
         blocks.append(jnp.zeros((Jk.shape[0], p), z.dtype).at[:, c].set(Jk))
     return jnp.concatenate(blocks, axis=0)
 
@@ -334,7 +363,8 @@ class Problem:
         return [np.nonzero((space.experiment < 0) | (space.experiment == k))[0] for k in range(n_parts)]
 
     def resolution_jac(self, mode: str):
-        """``(z, data, h_z) -> J``: central differences with steps ``h_z`` in z (the statistical stopping
+        """``(z, data, h_z) -> J``: central differences with steps ``h_z`` in z, (p,) along the axes or (p, p) a
+        step covariance, along its principal axes (:func:`_central`; the statistical stopping
         test's Jacobian at the loss's resolution, :mod:`diffsph.fit.optimize.stopping`), the 2 p_k runs of
         experiment k in one batch of :data:`FD_BATCH` (block structure as in :meth:`jac_arg`); jitted (a
         host loop over the compiled runs for a ``loop`` mode) and cached."""

@@ -12,6 +12,11 @@ from .bookkeeping import cosine, degenerate, finite
 
 __all__ = ["run_lm"]
 
+#: the confirming (resolution) Jacobian's steps follow the errors they give until the two agree to this
+#: factor, in at most RES_ITER rounds (module stopping; ``tests/test_fit_stopping.py``)
+RES_AGREE = 1.5
+RES_ITER = 5
+
 
 class _LMModel:
     """Linear model of the residual at the current point, factorised once.
@@ -87,6 +92,7 @@ def _run_lm(prob, run, z, args, tol, gtol, max_iter, opt, last):
     dtype = jnp.asarray(z).dtype
     last.update(meas=None, classic=None, jacobian="stage", stat=st)
     lam_reset = [False]
+    pending = [None]  # a step found by the realised-decrease test: LM's next trial
     res_mode = [False]  # after a failed confirmation: every Jacobian at the loss's resolution
 
     def exact(zc):
@@ -113,21 +119,50 @@ def _run_lm(prob, run, z, args, tol, gtol, max_iter, opt, last):
         ok = np.isfinite(se) & (se > 0)
         return np.where(ok, st.resolution * np.where(ok, se, 1.0), 1e-3 * np.maximum(np.abs(zc), 1.0))
 
-    def resolution_jac(zc, r, F, se):
-        """Central differences at ``st.resolution`` standard errors around zc (``se``: the errors in z of
-        the last model); the steps follow the errors they give, at most twice more when those differ by
-        more than 2x from the errors used. None if non-finite."""
-        h = steps(se, zc)
-        for _ in range(3):
+    def step_cov(meas, zc):
+        """The confirming differences' steps: a step covariance ``resolution^2 C_z`` (principal axes), or
+        axis steps where the axes are the coordinates or a direction is unconstrained (C not finite)."""
+        C = meas["cov_z"]
+        if st.axes == "principal" and np.all(np.isfinite(C)) and np.all(np.diag(C) > 0):
+            return st.resolution ** 2 * 0.5 * (C + C.T)
+        return steps(meas["se_z"], zc)
+
+    def consistent(h, h_new):
+        """The steps used agree with the errors they gave to ``RES_AGREE`` (a step covariance: every
+        generalised eigenvalue of the new against the old within ``[1/RES_AGREE^2, RES_AGREE^2]``)."""
+        if np.ndim(h) != np.ndim(h_new):
+            return False
+        if np.ndim(h) == 1:
+            return bool(np.all((h_new >= h / RES_AGREE) & (h_new <= RES_AGREE * h)))
+        lam, Q = np.linalg.eigh(h)
+        if not np.all(lam > 0):
+            return False
+        Ri = Q / np.sqrt(lam)[None, :]
+        mu = np.linalg.eigvalsh(Ri.T @ h_new @ Ri)
+        return bool(np.all((mu >= RES_AGREE ** -2) & (mu <= RES_AGREE ** 2)))
+
+    res_last = [None]  # the steps of the last resolution Jacobian: the loss's scale, where the next one starts
+
+    def resolution_jac(zc, r, F, meas):
+        """Central differences at ``st.resolution`` standard errors around zc, along the principal axes of
+        the covariance or along the coordinates (``st.axes``). The steps start from the last resolution
+        Jacobian's (else from ``meas``, the stopping measure of the stage's model) and follow the errors
+        they give, up to ``RES_ITER`` times, until the two agree to ``RES_AGREE``: on a rough loss a local
+        derivative's errors are far too small, and steps that start from them grow only by about 2x per
+        round. None if non-finite."""
+        h = res_last[0] if res_last[0] is not None and np.ndim(res_last[0]) == np.ndim(step_cov(meas, zc)) \
+            else step_cov(meas, zc)
+        for _ in range(RES_ITER):
             J_c = np.asarray(st.confirm(jnp.asarray(zc, dtype), args, jnp.asarray(h, dtype)), dtype=np.float64)
             run.count_residual(2 * J_c.shape[1])
             if not finite(J_c):
                 return None
-            se_c = stopping.measure(_LMModel(J_c, r, np.maximum(D, np.sum(J_c * J_c, axis=0))), F, st)["se_z"]
-            h_new = steps(se_c, zc)
-            if np.all((h_new >= 0.5 * h) & (h_new <= 2.0 * h)):
+            meas_c = stopping.measure(_LMModel(J_c, r, np.maximum(D, np.sum(J_c * J_c, axis=0))), F, st)
+            h_new = step_cov(meas_c, zc)
+            if consistent(h, h_new):
                 break
             h = h_new
+        res_last[0] = h
         return J_c
 
     def check():
@@ -138,9 +173,11 @@ def _run_lm(prob, run, z, args, tol, gtol, max_iter, opt, last):
         nonlocal J, D, model, fresh
         done, meas, classic = _lm_converged(model, F, zc, tol, gtol, st)
         last.update(meas=meas, classic=classic, jacobian=label())
+        if res_mode[0] and not done:
+            return line_test(meas)
         if done not in stopping.STAT_REASONS or st.confirm is None or res_mode[0]:
             return done
-        J_c = resolution_jac(zc, r, F, meas["se_z"])
+        J_c = resolution_jac(zc, r, F, meas)
         if J_c is None:
             return None
         J, fresh = J_c, True
@@ -156,11 +193,56 @@ def _run_lm(prob, run, z, args, tol, gtol, max_iter, opt, last):
             # the data resolve is a long one, so take it with at most the initial damping
             res_mode[0] = True
             lam_reset[0] = True
+            done = line_test(meas)
         return done
+
+    def line_test(meas):
+        """The realised-decrease test along the Gauss--Newton step of the (resolution) model at zc (module
+        stopping): "chi2_realised" if no point of the line lowers chi^2 by ``st.chi2_tol``; else None, and
+        the best point is LM's next trial."""
+        if st.line is None or not (meas["dchi2_pred"] <= st.line_chi2):
+            return None
+        t = np.asarray(st.line_t, dtype=np.float64)
+        Z = zc[None, :] + t[:, None] * model.h_gn[None, :]
+        L = np.asarray(st.line(jnp.asarray(Z, dtype), args), dtype=np.float64)
+        run.count_residual(len(t))
+        dchi2 = 2.0 * (F - L) / meas["s2"]
+        ok = np.isfinite(dchi2)
+        best = int(np.argmax(np.where(ok, dchi2, -np.inf))) if np.any(ok) else -1
+        dbest = float(dchi2[best]) if best >= 0 else -math.inf
+        meas["line"] = dict(t=t.tolist(), dchi2=[float(v) for v in dchi2], dchi2_best=dbest,
+                            dchi2_pred=[float(2.0 * model.predicted(tt * model.h_gn) / meas["s2"]) for tt in t])
+        last.update(meas=meas)
+        if dbest <= st.chi2_tol:
+            return "chi2_realised"
+        pending[0] = t[best] * model.h_gn
+        return None
+
+    def escalate():
+        """LM stopped on the stage's Jacobian (its damping ran out, or its budget): the stopping tests once
+        more on the resolution Jacobian at zc, and the realised-decrease test if they miss. Returns the
+        reason if converged; else None, and LM (if it has budget left) goes on from zc with resolution
+        Jacobians only. Nothing is done on the resolution model already, or without a confirming Jacobian."""
+        nonlocal J, D, model, fresh
+        if st is None or st.confirm is None or res_mode[0]:
+            return None
+        J_c = resolution_jac(zc, r, F, stopping.measure(model, F, st))
+        if J_c is None:
+            return None
+        J, fresh = J_c, True
+        D = np.maximum(D, np.sum(J * J, axis=0))
+        run.state["D"] = D
+        model = _LMModel(J, r, D)
+        run.offer(zc, F, aux, jac=J, grad=J.T @ r, force=True)
+        res_mode[0] = True
+        done, meas, classic = _lm_converged(model, F, zc, tol, gtol, st)
+        last.update(meas=meas, classic=classic, jacobian=label(True))
+        return done or line_test(meas)
 
     def label(resolution=False):
         if resolution or res_mode[0]:
-            return f"central differences at {st.resolution:g} stderr"
+            axes = " along the principal axes" if st.axes == "principal" else ""
+            return f"central differences at {st.resolution:g} stderr{axes}"
         return "stage"
 
     J, r, aux = exact(z)
@@ -191,6 +273,8 @@ def _run_lm(prob, run, z, args, tol, gtol, max_iter, opt, last):
     last_accepted = True
     while run.it < max_iter:
         h = model.step(lam)
+        if pending[0] is not None:
+            h, pending[0] = pending[0], None
         pred = model.predicted(h)
         z_try = zc + h
         J_try = None
@@ -228,7 +312,7 @@ def _run_lm(prob, run, z, args, tol, gtol, max_iter, opt, last):
                 J_try = J + np.outer(r_try - r - J @ h, h) / float(h @ h)
                 fresh = False
             elif res_mode[0]:
-                J_try = resolution_jac(zc, r_try, F_try, stopping.measure(model, F, st)["se_z"])
+                J_try = resolution_jac(zc, r_try, F_try, stopping.measure(model, F, st))
                 if J_try is None:
                     J_try = np.full_like(J, np.nan)
             elif J_try is None:
@@ -279,7 +363,15 @@ def _run_lm(prob, run, z, args, tol, gtol, max_iter, opt, last):
             run.state.update({"lambda": lam, "nu": nu})
             stop = run.record(False, **{"lambda": lam, "rho": rho})
             if lam > lam_max:
-                return "no_progress"
+                was = res_mode[0]
+                done = escalate()
+                if done:
+                    return done
+                if was or not res_mode[0]:
+                    return "no_progress"
+                lam, nu = lam0, 2.0  # on the resolution model, from the initial damping
+                run.state.update({"lambda": lam, "nu": nu})
+                continue
             if stop:
                 return "callback"
-    return "max_iter"
+    return escalate() or "max_iter"

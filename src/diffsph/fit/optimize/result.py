@@ -7,11 +7,13 @@ from typing import Any, NamedTuple, Optional
 
 import numpy as np
 
+from .stopping import STAT_REASONS
+
 __all__ = ["METHODS", "CONVERGED_REASONS", "FitResult", "IterInfo"]
 
 METHODS = ("lm", "optx-lm", "lbfgs", "adam")
-#: the statistical tests of :mod:`.stopping` ("gn_step", "chi2_decrease") and the relative ones
-CONVERGED_REASONS = frozenset({"gn_step", "chi2_decrease", "gtol", "ftol", "xtol", "optx_converged"})
+#: the statistical tests of :mod:`.stopping` (its STAT_REASONS) and the relative ones
+CONVERGED_REASONS = frozenset(STAT_REASONS) | frozenset({"gtol", "ftol", "xtol", "optx_converged"})
 
 
 @dataclasses.dataclass(frozen=True)

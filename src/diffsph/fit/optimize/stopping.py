@@ -29,11 +29,24 @@ reflections), a local derivative (forward-mode AD, or differences with a tiny st
 structure: near a kink its direction can be almost orthogonal to the residual, and the test would pass
 on a fit stalled several standard errors from the minimum. So when a test passes on the stage's own
 Jacobian and a ``confirm`` Jacobian is given, the test is repeated with central differences whose
-steps are ``resolution`` (default 0.3) standard errors in every parameter -- the slope of the loss on
-the scale the data resolve. If it still passes, the fit is converged and that Jacobian is the one the
+steps are ``resolution`` (default 0.3) standard errors along every principal axis of the covariance
+(``axes``) -- the slope of the loss on the scale the data resolve; the steps follow the errors they give
+until the two agree (:mod:`~diffsph.fit.optimize.lm`, ``RES_AGREE``, ``RES_ITER``). If it still passes, the fit is converged and that Jacobian is the one the
 result (and its uncertainty) carries; if not, LM goes on from the same point with it. A roughness of
 amplitude dL in the loss perturbs such a slope by ~dL/(resolution sigma), i.e. the predicted
 decrease by ~(dL/resolution)^2 in chi^2: 1e-4 for dL = 0.003 (the coupled exp6 loss, docs/fitting.md).
+
+**Where the linear model fails.** Along a long, curved valley (two parameters that compensate each
+other, e.g. c2 and Ea2 of a joint Arrhenius fit) the loss is far from quadratic on the scale of the
+valley's own standard error: the Gauss--Newton step runs straight out of the valley and the loss *rises*
+along it, however the Jacobian is taken, while ``dchi2_pred`` stays above 0.01 and LM's damped steps all
+fail. Then a third test measures the decrease instead of predicting it:
+
+* ``"chi2_realised"``: ``dchi2_pred <= line_chi2`` (default 1: the linear model puts the optimum within
+  about one standard error) and the loss at ``z + t h_GN`` for ``t`` in ``line_t`` (one batch of runs) is
+  nowhere lower than ``chi2_tol`` in chi^2 below the current loss: no step along the best direction the
+  data resolve lowers chi^2 by 0.01. Where one does, LM takes the best of those points as its next step
+  (a derivative-free move) and goes on.
 
 The numbers go into the fit result's ``convergence`` dict (:func:`summary`).
 """
@@ -48,7 +61,7 @@ import numpy as np
 __all__ = ["StatTest", "measure", "passes", "summary", "STAT_REASONS"]
 
 #: the stop reasons of these tests (they count as converged)
-STAT_REASONS = ("gn_step", "chi2_decrease")
+STAT_REASONS = ("gn_step", "chi2_decrease", "chi2_realised")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -60,8 +73,17 @@ class StatTest:
     step_tol    : the Gauss--Newton step in standard errors below which a fit is converged
     chi2_tol    : the predicted chi^2 decrease below which a fit is converged
     resolution  : central-difference step of the confirming Jacobian, in standard errors
-    confirm     : ``confirm(z, args, h_z) -> J`` (central differences with steps ``h_z`` in z), or None
-                  (the stage's Jacobian is trusted: a smooth loss)
+    axes        : the directions of those differences: ``"principal"`` (the principal axes of the
+                  covariance, each step ``resolution`` standard errors along its own axis; a correlated
+                  pair is sampled along its valley at the valley's scale) or ``"coordinate"`` (each
+                  parameter alone, ``resolution`` marginal standard errors)
+    confirm     : ``confirm(z, args, h_z) -> J`` (central differences with steps ``h_z`` in z: (p,) along
+                  the axes, or (p, p) a step covariance), or None (the stage's Jacobian is trusted: a
+                  smooth loss)
+    line        : ``line(Z (B, p), args) -> (B,)`` the loss at a batch of points in z (the realised-decrease
+                  test along the Gauss--Newton step, module docstring), or None (no such test)
+    line_chi2   : the largest predicted chi^2 decrease at which that test applies (0: never)
+    line_t      : the fractions of the Gauss--Newton step it evaluates
     """
 
     sigma_known: bool = True
@@ -69,11 +91,15 @@ class StatTest:
     step_tol: float = 0.1
     chi2_tol: float = 0.01
     resolution: float = 0.3
+    axes: str = "principal"
     confirm: Optional[Callable] = None
+    line: Optional[Callable] = None
+    line_chi2: float = 1.0
+    line_t: tuple = (0.125, 0.25, 0.5, 1.0)
 
 
 def measure(model, F: float, st: StatTest) -> dict:
-    """``step`` (GN step / stderr, max over parameters), ``dchi2_pred``, ``s2`` and ``se_z`` of an
+    """``step`` (GN step / stderr, max over parameters), ``dchi2_pred``, ``s2``, ``se_z`` and ``cov_z`` of an
     :class:`~diffsph.fit.optimize.lm._LMModel` at loss ``F``."""
     m, p = model.J.shape
     dof = m - p - int(st.n_linear)
@@ -87,11 +113,16 @@ def measure(model, F: float, st: StatTest) -> dict:
         free = np.any(np.abs(Vt[dropped]) > 1e-3, axis=0)
         var = np.where(free, np.inf, var)
     se = np.sqrt(var)
+    # the full covariance s^2 (J^T J)^+ in z (NaN where a direction is unconstrained)
+    W = Vt / d[None, :]
+    cov = s2 * (W.T * inv2[None, :]) @ W
+    if not np.all(np.isfinite(var)):
+        cov = np.full_like(cov, np.nan)
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = np.where(se > 0, np.abs(model.h_gn) / se, np.where(model.h_gn == 0, 0.0, np.inf))
     step = float(np.max(ratio)) if ratio.size else 0.0
     dchi2 = 2.0 * model.pred_gn / s2 if s2 > 0 else math.inf
-    return dict(step=step, dchi2_pred=float(dchi2), s2=float(s2), se_z=se)
+    return dict(step=step, dchi2_pred=float(dchi2), s2=float(s2), se_z=se, cov_z=cov)
 
 
 def passes(meas: dict, st: StatTest) -> Optional[str]:
@@ -116,6 +147,9 @@ def summary(reason: str, converged: bool, meas: Optional[dict], st: Optional[Sta
         out.update(test="Gauss-Newton step in standard errors", value=float(meas["step"]), threshold=st.step_tol)
     elif reason == "chi2_decrease" and meas is not None:
         out.update(test="predicted chi^2 decrease", value=float(meas["dchi2_pred"]), threshold=st.chi2_tol)
+    elif reason == "chi2_realised" and meas is not None and "line" in meas:
+        out.update(test="realised chi^2 decrease along the Gauss-Newton step", value=float(meas["line"]["dchi2_best"]),
+                   threshold=st.chi2_tol, line=meas["line"])
     elif classic is not None and reason in classic:
         out.update(test=classic[reason][0], value=float(classic[reason][1]), threshold=float(classic[reason][2]))
     return out
