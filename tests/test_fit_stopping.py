@@ -127,6 +127,17 @@ def _valley_toy(beta=0.05):
     return f, A2, t_ls
 
 
+def _rough_both(kappa, scale):
+    """The linear toy with a roughness of amplitude ``kappa`` (residual units) on ``scale`` standard errors
+    in both parameters, with random phases per sample."""
+    d = scale * SE_LS
+
+    def f(z):
+        return (jnp.asarray(A) @ z - jnp.asarray(Y) + kappa * jnp.sin(z[0] / d[0] + jnp.asarray(PHI))
+                + kappa * jnp.sin(z[1] / d[1] + 2.0 * jnp.asarray(PHI)))
+    return f
+
+
 def test_principal_axis_differences_of_a_linear_model_are_its_exact_jacobian():
     """problem._central with a step covariance: differences along its principal axes, mapped back to the
     coordinates (J = (E^{-1} D)^T), give the Jacobian of a linear model to round-off, block by block."""
@@ -177,12 +188,7 @@ def test_realised_decrease_test_ends_a_fit_the_roughness_stalls_where_no_step_lo
     ends ``chi2_realised`` at a point whose loss is within 0.01 of chi^2 of the lowest loss on a fine grid
     over +-1 standard error: no further step could matter."""
     se = SE_LS
-    d = 0.1 * se
-
-    def f(z):
-        return (jnp.asarray(A) @ z - jnp.asarray(Y) + 0.005 * jnp.sin(z[0] / d[0] + jnp.asarray(PHI))
-                + 0.005 * jnp.sin(z[1] / d[1] + 2.0 * jnp.asarray(PHI)))
-
+    f = _rough_both(0.005, 0.1)
     loss = jax.jit(jax.vmap(lambda z: 0.5 * jnp.sum(f(z) ** 2)))
     z0 = THETA_LS + np.array([2.0, 1.0]) * se
     plain = minimize("lm", f, z0, max_iter=50, tol=1e-8, gtol=1e-10,
@@ -218,12 +224,7 @@ def test_no_statistical_or_realised_stop_on_a_fit_stalled_two_stderr_out_in_a_fi
     start from it see the roughness too, and grow only ~2x a round: before the steps followed the errors
     to 1.5x in up to five rounds, the principal-axis model there predicted 0.03 of chi^2 and the
     realised-decrease test called the stalled fit converged. Now neither test passes there."""
-    d = 0.01 * SE_LS
-
-    def f(z):
-        return (jnp.asarray(A) @ z - jnp.asarray(Y) + 0.02 * jnp.sin(z[0] / d[0] + jnp.asarray(PHI))
-                + 0.02 * jnp.sin(z[1] / d[1] + 2.0 * jnp.asarray(PHI)))
-
+    f = _rough_both(0.02, 0.01)
     loss = jax.jit(jax.vmap(lambda z: 0.5 * jnp.sum(f(z) ** 2)))
     z0 = THETA_LS + np.array([2.0, 1.0]) * SE_LS
     for axes in ("principal", "coordinate"):

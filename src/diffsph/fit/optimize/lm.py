@@ -170,7 +170,6 @@ def _run_lm(prob, run, z, args, tol, gtol, max_iter, opt, last):
         repeated on the resolution Jacobian (central differences at ``st.resolution`` standard errors);
         if it fails there, the loss is rough on the scale of the stage's derivative, and LM goes on from
         zc with resolution Jacobians only."""
-        nonlocal J, D, model, fresh
         done, meas, classic = _lm_converged(model, F, zc, tol, gtol, st)
         last.update(meas=meas, classic=classic, jacobian=label())
         if res_mode[0] and not done:
@@ -180,13 +179,7 @@ def _run_lm(prob, run, z, args, tol, gtol, max_iter, opt, last):
         J_c = resolution_jac(zc, r, F, meas)
         if J_c is None:
             return None
-        J, fresh = J_c, True
-        D = np.maximum(D, np.sum(J * J, axis=0))
-        run.state["D"] = D
-        model = _LMModel(J, r, D)
-        run.offer(zc, F, aux, jac=J, grad=J.T @ r, force=True)
-        done, meas, classic = _lm_converged(model, F, zc, tol, gtol, st)
-        last.update(meas=meas, classic=classic, jacobian=label(True))
+        done, meas = adopt(J_c)
         if not done:
             # the local derivative had stalled (in a dip of a rough loss its steps are tiny and their gain
             # ratios noise, so the damping had grown): from here on resolution Jacobians, and the step
@@ -223,21 +216,27 @@ def _run_lm(prob, run, z, args, tol, gtol, max_iter, opt, last):
         more on the resolution Jacobian at zc, and the realised-decrease test if they miss. Returns the
         reason if converged; else None, and LM (if it has budget left) goes on from zc with resolution
         Jacobians only. Nothing is done on the resolution model already, or without a confirming Jacobian."""
-        nonlocal J, D, model, fresh
         if st is None or st.confirm is None or res_mode[0]:
             return None
         J_c = resolution_jac(zc, r, F, stopping.measure(model, F, st))
         if J_c is None:
             return None
+        done, meas = adopt(J_c)
+        res_mode[0] = True
+        return done or line_test(meas)
+
+    def adopt(J_c):
+        """The resolution Jacobian ``J_c`` at zc becomes LM's model; returns the stopping tests on it
+        (reason or None, and their measure)."""
+        nonlocal J, D, model, fresh
         J, fresh = J_c, True
         D = np.maximum(D, np.sum(J * J, axis=0))
         run.state["D"] = D
         model = _LMModel(J, r, D)
         run.offer(zc, F, aux, jac=J, grad=J.T @ r, force=True)
-        res_mode[0] = True
         done, meas, classic = _lm_converged(model, F, zc, tol, gtol, st)
         last.update(meas=meas, classic=classic, jacobian=label(True))
-        return done or line_test(meas)
+        return done, meas
 
     def label(resolution=False):
         if resolution or res_mode[0]:
