@@ -34,9 +34,12 @@ CASES = {
     # uncertainty.inflate = "none": the intervals as computed, as when the golden file was recorded (the measured
     # widening of issue 14 came later and is a reporting change, tested in tests/test_fit_inflation.py)
     # and the model as it was recorded: the cloud's own density, no model-error term (both came with the
-    # roughness and resolution work of issue 14, tests/test_fit_model_error.py)
+    # roughness and resolution work of issue 14, tests/test_fit_model_error.py); and the stopping test's
+    # confirming differences along the coordinates, as recorded (the principal axes came with the joint fit's
+    # convergence, issue 14, tests/test_fit_stopping.py)
     "fit_exp6_frozen": (["fit", "fitting/exp6.toml", "--set", 'fit.mode="frozen"', "--set", 'uncertainty.inflate="none"',
                          "--set", 'fit.overrides=["numerics.dx=8e-3"]', "--set", 'model_error.method="none"',
+                         "--set", 'optimizer.stop_axes="coordinate"',
                          "--json", "--no-progress", "--no-cache"], "json"),
 }
 
