@@ -150,8 +150,9 @@ def _run_lm(prob, run, z, args, tol, gtol, max_iter, opt, last):
         they give, up to ``RES_ITER`` times, until the two agree to ``RES_AGREE``: on a rough loss a local
         derivative's errors are far too small, and steps that start from them grow only by about 2x per
         round. None if non-finite."""
-        h = res_last[0] if res_last[0] is not None and np.ndim(res_last[0]) == np.ndim(step_cov(meas, zc)) \
-            else step_cov(meas, zc)
+        h = step_cov(meas, zc)
+        if res_last[0] is not None and np.ndim(res_last[0]) == np.ndim(h):
+            h = res_last[0]
         for _ in range(RES_ITER):
             J_c = np.asarray(st.confirm(jnp.asarray(zc, dtype), args, jnp.asarray(h, dtype)), dtype=np.float64)
             run.count_residual(2 * J_c.shape[1])
